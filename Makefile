@@ -1,0 +1,32 @@
+# Every target makes its own virtual environment and installs from pyproject.toml.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
+
+.PHONY: demo test bench reproduce sample-data clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	rm -f $(VENV)/.installed-*
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/tcpe batch sample_data --out demo_out --reference markers1-4 --axis markers1-2
+
+reproduce: $(STAMP)
+	$(BIN)/python -m tcpe_cli.reproduce sample_data --out reproduce_out
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_engine.py
+
+sample-data: $(STAMP)
+	$(BIN)/tcpe simulate sample_data
+
+clean:
+	rm -rf $(VENV) demo_out reproduce_out
