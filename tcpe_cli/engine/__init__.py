@@ -1,0 +1,11 @@
+"""The TCPE engine: Solav, Rubin & Wolf (2014), vectorized over frames and TCPEs.
+
+Modules follow the paper's sections: :mod:`.tcpe` (2.1, kinematics of a TCPE), :mod:`.groups`
+(2.2-2.3, deformation measures and filtered groups), :mod:`.rotations` (2.1 and 2.3, angle about
+an axis and the average rotation), :mod:`.lsq` (2.4, the least-squares methods) and
+:mod:`.cluster`, which runs them all on a cluster chunk by chunk.
+"""
+
+from .cluster import GROUPS, METHODS, ClusterResult, EngineSettings, analyse_cluster, iter_chunks
+
+__all__ = ["GROUPS", "METHODS", "ClusterResult", "EngineSettings", "analyse_cluster", "iter_chunks"]

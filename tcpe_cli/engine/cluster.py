@@ -1,0 +1,312 @@
+"""The whole TCPE analysis of one marker cluster, chunk by chunk over frames.
+
+``iter_chunks`` yields the estimates of consecutive blocks of frames, so the engine's working memory
+does not grow with the trial's length; ``analyse_cluster`` gathers them into one result.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from .groups import normalise, relative_rotation_norms, select_group
+from .lsq import homogeneous_deformation, rigid_body
+from .rotations import angle_about_axis, karcher_mean_quat, matrix_from_quat
+from .tcpe import tcpe_kinematics, triangle_indices
+
+__all__ = [
+    "METHODS",
+    "GROUPS",
+    "EngineSettings",
+    "ClusterResult",
+    "analyse_cluster",
+    "iter_chunks",
+]
+
+#: Every estimate of the rotation, in the order of the outputs.
+METHODS = ("true", "all", "combined", "E", "dphi", "HD", "RB")
+#: The TCPE groups whose rotations are averaged (sec. 2.3 and 3).
+GROUPS = ("all", "combined", "E", "dphi")
+
+_PER_TCPE = (
+    "valid", "E_norm", "phi", "dphi_norm", "N_E", "N_dphi", "N_combined",
+    "in_E", "in_dphi", "in_combined",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class EngineSettings:
+    """Settings of the filter and of the average.
+
+    Attributes
+    ----------
+    threshold : a TCPE is in a group where its N <= threshold (sec. 2.3: 0.1).
+    min_group : the least number of TCPEs in a group (sec. 2.3: 3).
+    tol : the Karcher iteration stops when its update is below this, rad.
+    max_iter : Karcher iterations at most.
+    chunk_elements : working-memory budget of one chunk, in float64 elements of its largest
+        pairwise array (about 8 bytes each); sets how many frames are processed at once.
+    """
+
+    threshold: float = 0.1
+    min_group: int = 3
+    tol: float = 1e-12
+    max_iter: int = 100
+    chunk_elements: int = 2_000_000
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.threshold <= 1:
+            raise ValueError(f"threshold must be in [0, 1], got {self.threshold}")
+        if self.min_group < 1:
+            raise ValueError(f"min_group must be at least 1, got {self.min_group}")
+
+    def chunk_frames(self, n_tcpes: int) -> int:
+        per_frame = n_tcpes * n_tcpes + n_tcpes * (n_tcpes - 1) // 2 + 16 * n_tcpes
+        return max(1, min(8192, self.chunk_elements // max(per_frame, 1)))
+
+
+@dataclass
+class ClusterResult:
+    """Estimates for a block of frames (a chunk) or a whole trial.
+
+    Per frame (first axis n_frames; angles in degrees):
+    ``rotations[m]`` (n_frames, 3, 3), ``quaternions[m]`` (n_frames, 4) with w >= 0 and
+    ``angles[m]`` (n_frames,) phi(a3) for every method m of METHODS ('true' only with reference
+    markers); NaN where the method has no estimate. ``E_HD`` ||E|| of the homogeneous fit;
+    ``n_valid`` valid TCPEs; ``group_size[g]`` TCPEs in group g; ``E_max[g]`` and ``dphi_max[g]``
+    (deg) the largest ||E|| and ||dphi|| in group g ('all', 'combined', 'E', 'dphi');
+    ``converged`` False where a group's Karcher mean reached max_iter.
+
+    Per frame and TCPE (n_frames, n_tcpes), None when not kept: ``valid``, ``E_norm``,
+    ``phi`` (deg), ``dphi_norm`` (deg), ``N_E``, ``N_dphi``, ``N_combined``, ``in_E``,
+    ``in_dphi``, ``in_combined``.
+    """
+
+    start: int
+    stop: int
+    triangles: np.ndarray
+    rotations: dict[str, np.ndarray]
+    quaternions: dict[str, np.ndarray]
+    angles: dict[str, np.ndarray]
+    E_HD: np.ndarray
+    n_valid: np.ndarray
+    group_size: dict[str, np.ndarray]
+    E_max: dict[str, np.ndarray]
+    dphi_max: dict[str, np.ndarray]
+    converged: np.ndarray
+    valid: np.ndarray | None = None
+    E_norm: np.ndarray | None = None
+    phi: np.ndarray | None = None
+    dphi_norm: np.ndarray | None = None
+    N_E: np.ndarray | None = None
+    N_dphi: np.ndarray | None = None
+    N_combined: np.ndarray | None = None
+    in_E: np.ndarray | None = None
+    in_dphi: np.ndarray | None = None
+    in_combined: np.ndarray | None = None
+    counts: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def n_frames(self) -> int:
+        return self.stop - self.start
+
+    @classmethod
+    def concatenate(cls, chunks: list[ClusterResult]) -> ClusterResult:
+        """One result from consecutive chunks (counts are recomputed)."""
+        first = chunks[0]
+        merged = {"start": first.start, "stop": chunks[-1].stop, "triangles": first.triangles}
+        for f in fields(cls):
+            if f.name in merged or f.name == "counts":
+                continue
+            value = getattr(first, f.name)
+            if isinstance(value, dict):
+                merged[f.name] = {
+                    k: np.concatenate([getattr(c, f.name)[k] for c in chunks]) for k in value
+                }
+            elif value is not None:
+                merged[f.name] = np.concatenate([getattr(c, f.name) for c in chunks])
+        result = cls(**merged)
+        result.counts = frame_counts(result)
+        return result
+
+
+def frame_counts(result: ClusterResult) -> dict[str, int]:
+    """How many frames lack each estimate (NaN is counted, never raised)."""
+    counts = {
+        "frames": result.n_frames,
+        "no_tcpe_estimate": int(np.isnan(result.angles["all"]).sum()),
+        "no_HD": int(np.isnan(result.angles["HD"]).sum()),
+        "no_RB": int(np.isnan(result.angles["RB"]).sum()),
+        "not_converged": int((~result.converged).sum()),
+    }
+    if "true" in result.angles:
+        counts["no_true"] = int(np.isnan(result.angles["true"]).sum())
+    return counts
+
+
+def iter_chunks(
+    points: np.ndarray,
+    reference: np.ndarray,
+    axis: np.ndarray,
+    *,
+    true_points: np.ndarray | None = None,
+    true_reference: np.ndarray | None = None,
+    settings: EngineSettings = EngineSettings(),
+    keep_tcpes: bool = True,
+) -> Iterator[ClusterResult]:
+    """Yield the estimates of consecutive blocks of frames; see ``analyse_cluster``."""
+    points = np.asarray(points, dtype=np.float64)
+    reference = np.asarray(reference, dtype=np.float64)
+    n_frames, n_markers, _ = points.shape
+    if n_markers < 3:
+        raise ValueError(f"a cluster needs at least 3 markers, got {n_markers}")
+    if reference.shape != (n_markers, 3):
+        raise ValueError(f"reference must be ({n_markers}, 3), got {reference.shape}")
+    if (true_points is None) != (true_reference is None):
+        raise ValueError("true_points and true_reference go together")
+    axis = np.asarray(axis, dtype=np.float64)
+    axis = axis / np.linalg.norm(axis)
+    triangles = triangle_indices(n_markers)
+    step = settings.chunk_frames(len(triangles))
+    for start in range(0, n_frames, step):
+        stop = min(start + step, n_frames)
+        true_chunk = None if true_points is None else true_points[start:stop]
+        yield _analyse_chunk(
+            points[start:stop], reference, axis, triangles, true_chunk, true_reference,
+            settings, keep_tcpes, start,
+        )  # fmt: skip
+
+
+def analyse_cluster(
+    points: np.ndarray,
+    reference: np.ndarray,
+    axis: np.ndarray,
+    *,
+    true_points: np.ndarray | None = None,
+    true_reference: np.ndarray | None = None,
+    settings: EngineSettings = EngineSettings(),
+    keep_tcpes: bool = True,
+) -> ClusterResult:
+    """TCPE, homogeneous-deformation and rigid-body rotations of a cluster, frame by frame.
+
+    Parameters
+    ----------
+    points : (n_frames, n_markers, 3) ndarray, mm. The cluster; NaN where a marker is missing.
+    reference : (n_markers, 3) ndarray, mm. The cluster in the reference configuration.
+    axis : (3,) ndarray. The axis a3 of the angles phi(a3) (normalised here).
+    true_points, true_reference : (n_frames, m, 3) and (m, 3) ndarrays, mm, optional. Rigid
+        reference markers; their rigid-body fit (eq. 23) is the 'true' rotation.
+    settings : EngineSettings.
+    keep_tcpes : keep the per-TCPE arrays (n_frames, n_tcpes); False keeps only per-frame ones.
+
+    Returns
+    -------
+    ClusterResult, with ``counts`` of the frames that lack each estimate.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from tcpe_cli.engine import analyse_cluster
+    >>> X = np.array([[0, 0, 0], [50, 0, 0], [0, 40, 0], [10, 10, 30.]])
+    >>> c, s = np.cos(0.3), np.sin(0.3)
+    >>> Q = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    >>> res = analyse_cluster((X @ Q.T)[None], X, [0, 0, 1])
+    >>> round(float(res.angles['combined'][0]), 6), round(float(np.degrees(0.3)), 6)
+    (17.188734, 17.188734)
+    """
+    chunks = list(
+        iter_chunks(
+            points, reference, axis, true_points=true_points, true_reference=true_reference,
+            settings=settings, keep_tcpes=keep_tcpes,
+        )  # fmt: skip
+    )
+    if not chunks:
+        raise ValueError("points hold no frame")
+    return ClusterResult.concatenate(chunks)
+
+
+_IDENTITY_Q = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+def _analyse_chunk(
+    x, X, a3, triangles, y, Y, settings: EngineSettings, keep_tcpes: bool, start: int
+) -> ClusterResult:
+    n = x.shape[0]
+    # sec. 2.1: every TCPE's rotation and strain (eqs. 5-10, 14)
+    kin = tcpe_kinematics(x[:, triangles], X[triangles])
+    valid, E_norm = kin["valid"], kin["E_norm"]
+    n_valid = valid.sum(-1)
+    enough = n_valid >= settings.min_group
+    # sec. 2.2: relative rotations (eqs. 15-16)
+    dphi_norm = relative_rotation_norms(kin["R"], valid)
+    # sec. 2.3: normalised measures (eq. 17) and the groups
+    take_part = valid & enough[:, None]
+    N_E = normalise(E_norm, take_part)
+    N_dphi = normalise(dphi_norm, take_part)
+    N_combined = (N_E + N_dphi) / 2
+    in_group = {
+        "all": take_part,
+        "combined": select_group(N_combined, take_part, settings.threshold, settings.min_group),
+        "E": select_group(N_E, take_part, settings.threshold, settings.min_group),
+        "dphi": select_group(N_dphi, take_part, settings.threshold, settings.min_group),
+    }
+    # the average rotation of each group (eqs. 18-19), all four at once
+    quaternions: dict[str, np.ndarray] = {}
+    converged = np.ones(n, dtype=bool)
+    members = np.stack([in_group[g] for g in GROUPS], axis=1)  # (n, groups, tcpes)
+    q_avg = np.full((n, len(GROUPS), 4), np.nan)
+    if enough.any():
+        q_safe = np.where(valid[enough][..., None], kin["q"][enough], _IDENTITY_Q)
+        q_members = np.broadcast_to(q_safe[:, None], members[enough].shape + (4,))
+        q_avg[enough], ok = karcher_mean_quat(
+            q_members, members[enough], tol=settings.tol, max_iter=settings.max_iter
+        )
+        converged[enough] = ok.all(-1)
+    for k, g in enumerate(GROUPS):
+        quaternions[g] = q_avg[:, k]
+    # sec. 2.4: the least-squares fits of the whole cluster (eqs. 22-23)
+    hd = homogeneous_deformation(x, X)
+    quaternions["HD"] = hd["q"]
+    quaternions["RB"] = rigid_body(x, X)["q"]
+    if y is not None:
+        quaternions = {"true": rigid_body(y, Y)["q"], **quaternions}
+    rotations = {m: matrix_from_quat(q) for m, q in quaternions.items()}
+    angles = {m: np.degrees(angle_about_axis(R, a3)) for m, R in rotations.items()}
+    dphi_deg = np.degrees(dphi_norm)
+    group_size, E_max, dphi_max = {}, {}, {}
+    for g, mask in in_group.items():
+        group_size[g] = mask.sum(-1)
+        E_max[g] = _masked_max(E_norm, mask)
+        dphi_max[g] = _masked_max(dphi_deg, mask)
+    result = ClusterResult(
+        start=start,
+        stop=start + n,
+        triangles=triangles,
+        rotations=rotations,
+        quaternions=quaternions,
+        angles=angles,
+        E_HD=hd["E_norm"],
+        n_valid=n_valid,
+        group_size=group_size,
+        E_max=E_max,
+        dphi_max=dphi_max,
+        converged=converged,
+    )
+    if keep_tcpes:
+        result.valid = valid
+        result.E_norm = E_norm
+        result.phi = np.degrees(angle_about_axis(kin["R"], a3))
+        result.dphi_norm = dphi_deg
+        result.N_E, result.N_dphi, result.N_combined = N_E, N_dphi, N_combined
+        result.in_E, result.in_dphi = in_group["E"], in_group["dphi"]
+        result.in_combined = in_group["combined"]
+    result.counts = frame_counts(result)
+    return result
+
+
+def _masked_max(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Largest value of each frame's masked entries; NaN where none."""
+    out = np.where(mask, values, -np.inf).max(-1)
+    return np.where(np.isfinite(out), out, np.nan)

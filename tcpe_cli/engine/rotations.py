@@ -1,0 +1,300 @@
+"""Rotations: quaternions, log and exp, nearest rotation, the Karcher mean, angle about an axis.
+
+Quaternions are unit 4-vectors ``(w, x, y, z)``, scalar first; every array has the core dimension
+last (``(..., 4)``, ``(..., 3, 3)``) and broadcasts over the leading ones. Nothing here loops over
+frames. Inputs must be finite: callers mask missing data before they call.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "matrix_from_quat",
+    "quat_from_matrix",
+    "quat_multiply",
+    "quat_conjugate",
+    "quat_canonical",
+    "quat_log",
+    "quat_exp",
+    "nearest_rotation_quat",
+    "nearest_rotation",
+    "karcher_mean",
+    "karcher_mean_quat",
+    "axis_basis",
+    "angle_about_axis",
+    "wrap_angle",
+]
+
+
+def quat_canonical(q: np.ndarray) -> np.ndarray:
+    """Unit quaternions with w >= 0 (the same rotations: q and -q are one rotation)."""
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.where(q[..., :1] < 0, -q, q)
+
+
+def matrix_from_quat(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices of unit quaternions: (..., 4) -> (..., 3, 3)."""
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    R = np.empty(q.shape[:-1] + (3, 3))
+    R[..., 0, 0] = 1 - 2 * (yy + zz)
+    R[..., 0, 1] = 2 * (xy - wz)
+    R[..., 0, 2] = 2 * (xz + wy)
+    R[..., 1, 0] = 2 * (xy + wz)
+    R[..., 1, 1] = 1 - 2 * (xx + zz)
+    R[..., 1, 2] = 2 * (yz - wx)
+    R[..., 2, 0] = 2 * (xz - wy)
+    R[..., 2, 1] = 2 * (yz + wx)
+    R[..., 2, 2] = 1 - 2 * (xx + yy)
+    return R
+
+
+def _horn_matrix(M: np.ndarray) -> np.ndarray:
+    """The symmetric 4x4 matrix whose top eigenvector is the rotation nearest M.
+
+    For a rotation R = R(q), ``q^T K(M) q = tr(R^T M)`` (Horn 1987, with S = M^T), so the rotation
+    maximising tr(R^T M) over SO(3) is the quaternion of K's largest eigenvalue.
+    """
+    m = M
+    K = np.empty(M.shape[:-2] + (4, 4))
+    K[..., 0, 0] = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    K[..., 1, 1] = m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2]
+    K[..., 2, 2] = -m[..., 0, 0] + m[..., 1, 1] - m[..., 2, 2]
+    K[..., 3, 3] = -m[..., 0, 0] - m[..., 1, 1] + m[..., 2, 2]
+    K[..., 0, 1] = K[..., 1, 0] = m[..., 2, 1] - m[..., 1, 2]
+    K[..., 0, 2] = K[..., 2, 0] = m[..., 0, 2] - m[..., 2, 0]
+    K[..., 0, 3] = K[..., 3, 0] = m[..., 1, 0] - m[..., 0, 1]
+    K[..., 1, 2] = K[..., 2, 1] = m[..., 0, 1] + m[..., 1, 0]
+    K[..., 1, 3] = K[..., 3, 1] = m[..., 0, 2] + m[..., 2, 0]
+    K[..., 2, 3] = K[..., 3, 2] = m[..., 1, 2] + m[..., 2, 1]
+    return K
+
+
+def quat_from_matrix(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (w >= 0) of rotation matrices: (..., 3, 3) -> (..., 4).
+
+    For a rotation, K(R) + I = 4 q q^T (see ``_horn_matrix``); its column with the largest
+    diagonal entry is the best-conditioned multiple of q (Shepperd's method).
+    """
+    Q = _horn_matrix(R)
+    Q[..., [0, 1, 2, 3], [0, 1, 2, 3]] += 1.0
+    diag = np.diagonal(Q, axis1=-2, axis2=-1)
+    k = np.argmax(diag, axis=-1)
+    col = np.take_along_axis(Q, k[..., None, None], axis=-1)[..., 0]
+    return quat_canonical(col)
+
+
+def nearest_rotation_quat(M: np.ndarray, *, max_iter: int = 60) -> np.ndarray:
+    """Quaternion (w >= 0) of the proper rotation R maximising tr(R^T M): (..., 3, 3) -> (..., 4).
+
+    This is U diag(1, 1, det(U V^T)) V^T of the SVD M = U S V^T (eq. 23's R-hat), and the polar
+    rotation of M when det M > 0 (eq. 8). Closed form instead of a batched SVD: the largest root of
+    the characteristic polynomial of the 4x4 Horn matrix K by Newton's method from an upper bound
+    (monotone for a polynomial with real roots), then its eigenvector as the column of adj(K - l I)
+    of largest norm.
+    """
+    K = _horn_matrix(M)
+    K2 = K @ K
+    p2 = np.trace(K2, axis1=-2, axis2=-1)
+    p3 = np.einsum("...ij,...ij->...", K2, K)
+    p4 = np.einsum("...ij,...ij->...", K2, K2)
+    # det(K - l I) = l^4 + c2 l^2 + c1 l + c0 for traceless K (Newton's identities).
+    c2, c1, c0 = -p2 / 2, -p3 / 3, (p2 * p2 - 2 * p4) / 8
+    lam = np.sqrt(p2)  # >= the largest eigenvalue: sum of squared eigenvalues is p2
+    for _ in range(max_iter):
+        f = ((lam * lam + c2) * lam + c1) * lam + c0
+        df = (4 * lam * lam + 2 * c2) * lam + c1
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = np.where(df > 0, f / df, 0.0)
+        lam = lam - step
+        if np.all(np.abs(step) <= 1e-15 * np.maximum(lam, 1.0)):
+            break
+    A = K - lam[..., None, None] * np.eye(4)
+    adj = _adjugate4(A)
+    k = np.argmax(np.abs(np.diagonal(adj, axis1=-2, axis2=-1)), axis=-1)  # adj ~ v v^T
+    col = np.take_along_axis(adj, k[..., None, None], axis=-1)[..., 0]
+    return quat_canonical(col)
+
+
+def _adjugate4(A: np.ndarray) -> np.ndarray:
+    """Adjugate of (..., 4, 4) matrices, by Laplace expansion in 2x2 minors of rows (0, 1) and (2, 3)."""
+    a = [[A[..., i, j] for j in range(4)] for i in range(4)]
+    s0 = a[0][0] * a[1][1] - a[1][0] * a[0][1]
+    s1 = a[0][0] * a[1][2] - a[1][0] * a[0][2]
+    s2 = a[0][0] * a[1][3] - a[1][0] * a[0][3]
+    s3 = a[0][1] * a[1][2] - a[1][1] * a[0][2]
+    s4 = a[0][1] * a[1][3] - a[1][1] * a[0][3]
+    s5 = a[0][2] * a[1][3] - a[1][2] * a[0][3]
+    c5 = a[2][2] * a[3][3] - a[3][2] * a[2][3]
+    c4 = a[2][1] * a[3][3] - a[3][1] * a[2][3]
+    c3 = a[2][1] * a[3][2] - a[3][1] * a[2][2]
+    c2 = a[2][0] * a[3][3] - a[3][0] * a[2][3]
+    c1 = a[2][0] * a[3][2] - a[3][0] * a[2][2]
+    c0 = a[2][0] * a[3][1] - a[3][0] * a[2][1]
+    adj = np.empty(A.shape)
+    adj[..., 0, 0] = a[1][1] * c5 - a[1][2] * c4 + a[1][3] * c3
+    adj[..., 0, 1] = -a[0][1] * c5 + a[0][2] * c4 - a[0][3] * c3
+    adj[..., 0, 2] = a[3][1] * s5 - a[3][2] * s4 + a[3][3] * s3
+    adj[..., 0, 3] = -a[2][1] * s5 + a[2][2] * s4 - a[2][3] * s3
+    adj[..., 1, 0] = -a[1][0] * c5 + a[1][2] * c2 - a[1][3] * c1
+    adj[..., 1, 1] = a[0][0] * c5 - a[0][2] * c2 + a[0][3] * c1
+    adj[..., 1, 2] = -a[3][0] * s5 + a[3][2] * s2 - a[3][3] * s1
+    adj[..., 1, 3] = a[2][0] * s5 - a[2][2] * s2 + a[2][3] * s1
+    adj[..., 2, 0] = a[1][0] * c4 - a[1][1] * c2 + a[1][3] * c0
+    adj[..., 2, 1] = -a[0][0] * c4 + a[0][1] * c2 - a[0][3] * c0
+    adj[..., 2, 2] = a[3][0] * s4 - a[3][1] * s2 + a[3][3] * s0
+    adj[..., 2, 3] = -a[2][0] * s4 + a[2][1] * s2 - a[2][3] * s0
+    adj[..., 3, 0] = -a[1][0] * c3 + a[1][1] * c1 - a[1][2] * c0
+    adj[..., 3, 1] = a[0][0] * c3 - a[0][1] * c1 + a[0][2] * c0
+    adj[..., 3, 2] = -a[3][0] * s3 + a[3][1] * s1 - a[3][2] * s0
+    adj[..., 3, 3] = a[2][0] * s3 - a[2][1] * s1 + a[2][2] * s0
+    return adj
+
+
+def nearest_rotation(M: np.ndarray) -> np.ndarray:
+    """The proper rotation nearest M (see ``nearest_rotation_quat``): (..., 3, 3) -> (..., 3, 3)."""
+    return matrix_from_quat(nearest_rotation_quat(M))
+
+
+def quat_conjugate(q: np.ndarray) -> np.ndarray:
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton product p q of (..., 4) quaternions (broadcasting); R(p q) = R(p) R(q)."""
+    pw, px, py, pz = np.moveaxis(p, -1, 0)
+    qw, qx, qy, qz = np.moveaxis(q, -1, 0)
+    return np.stack(
+        [
+            pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+        ],
+        axis=-1,
+    )
+
+
+def quat_log(q: np.ndarray) -> np.ndarray:
+    """Rotation vectors (axis times angle in [0, pi], rad) of unit quaternions: (..., 4) -> (..., 3).
+
+    The matrix logarithm of eq. 18 is the skew matrix of this vector, and
+    ||log R||_F = sqrt(2) |rotvec|.
+    """
+    w = q[..., 0]
+    v = np.where((w < 0)[..., None], -q[..., 1:], q[..., 1:])
+    w = np.abs(w)
+    s = np.linalg.norm(v, axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        factor = np.where(s > 0, 2.0 * np.arctan2(s, w) / s, 2.0 / w)
+    return v * factor[..., None]
+
+
+def quat_exp(r: np.ndarray) -> np.ndarray:
+    """Unit quaternions of rotation vectors (rad): (..., 3) -> (..., 4)."""
+    theta = np.linalg.norm(r, axis=-1)
+    half_sinc = 0.5 * np.sinc(theta / (2 * np.pi))  # sin(theta/2) / theta, also at theta = 0
+    return np.concatenate([np.cos(theta / 2)[..., None], r * half_sinc[..., None]], axis=-1)
+
+
+def karcher_mean_quat(
+    q: np.ndarray, mask: np.ndarray, *, tol: float = 1e-12, max_iter: int = 100
+) -> tuple[np.ndarray, np.ndarray]:
+    """Geodesic L2 (Karcher) mean of eqs. 18-19 of each masked set of rotations.
+
+    Parameters
+    ----------
+    q : (..., N, 4) ndarray, unit quaternions (either sign).
+    mask : (..., N) bool ndarray, the members of each set; every set needs at least one.
+    tol : stop a set when the norm of its update is below this, rad.
+    max_iter : iterations at most.
+
+    Returns
+    -------
+    q_avg : (..., 4) ndarray, the mean (w >= 0).
+    converged : (...) bool ndarray, False where max_iter was reached first.
+
+    Notes
+    -----
+    Started from the chordal mean (the members' rotation matrices summed and projected onto SO(3)),
+    then the fixed point R <- R exp(mean_i log(R^T R_i)) (Sharf, Wolf & Rubin 2010), iterated
+    only for the sets that have not converged.
+    """
+    weights = mask.astype(np.float64)
+    count = weights.sum(axis=-1)
+    chordal = np.einsum("...n,...nij->...ij", weights, matrix_from_quat(q))
+    q_avg = nearest_rotation_quat(chordal)
+    batch = q_avg.shape[:-1]
+    q_avg = q_avg.reshape(-1, 4)
+    members = q.reshape(-1, q.shape[-2], 4)
+    weights = (weights / count[..., None]).reshape(-1, q.shape[-2])
+    active = np.arange(q_avg.shape[0])
+    for _ in range(max_iter):
+        if active.size == 0:
+            break
+        rel = quat_multiply(quat_conjugate(q_avg[active])[:, None, :], members[active])
+        step = np.einsum("an,anj->aj", weights[active], quat_log(rel))  # eq. 19 gradient
+        q_avg[active] = quat_canonical(quat_multiply(q_avg[active], quat_exp(step)))
+        active = active[np.linalg.norm(step, axis=-1) >= tol]
+    converged = np.ones(q_avg.shape[0], dtype=bool)
+    converged[active] = False
+    return q_avg.reshape(batch + (4,)), converged.reshape(batch)
+
+
+def karcher_mean(
+    R: np.ndarray, mask: np.ndarray, *, tol: float = 1e-12, max_iter: int = 100
+) -> tuple[np.ndarray, np.ndarray]:
+    """Karcher mean of rotation matrices: R (..., N, 3, 3), mask (..., N) -> ((..., 3, 3), converged).
+
+    See ``karcher_mean_quat``.
+    """
+    q_avg, converged = karcher_mean_quat(quat_from_matrix(R), mask, tol=tol, max_iter=max_iter)
+    return matrix_from_quat(q_avg), converged
+
+
+def axis_basis(a3: np.ndarray) -> np.ndarray:
+    """Right-handed orthonormal basis (a1, a2, a3) as rows, for eq. 12.
+
+    a1 is the lab X axis made normal to a3 (lab Y when |X . a3| > 0.9), a2 = a3 x a1.
+    """
+    a3 = np.asarray(a3, dtype=np.float64)
+    a3 = a3 / np.linalg.norm(a3)
+    seed = np.array([1.0, 0.0, 0.0]) if abs(a3[0]) <= 0.9 else np.array([0.0, 1.0, 0.0])
+    a1 = seed - (seed @ a3) * a3
+    a1 /= np.linalg.norm(a1)
+    a2 = np.cross(a3, a1)
+    return np.stack([a1, a2, a3])
+
+
+def wrap_angle(x: np.ndarray) -> np.ndarray:
+    """Angles (rad) wrapped into (-pi, pi]."""
+    return x - 2 * np.pi * np.ceil((x - np.pi) / (2 * np.pi))
+
+
+def angle_about_axis(R: np.ndarray, a3: np.ndarray, *, tol: float = 1e-9) -> np.ndarray:
+    """The average rotation angle phi(a3) of eqs. 12-13, rad in (-pi, pi]: (..., 3, 3) -> (...).
+
+    Reading of the garbled eq. 12 (the project's, stated in the README): b1 = R a1 and b2 = R a2
+    are both projected onto the plane normal to a3 and normalised; only where one projection
+    vanishes (norm < tol) is it built from the other (b2-bar = a3 x b1-bar, b1-bar = b2-bar x a3).
+    Eq. 13's mean (phi1 + phi2) / 2 is taken as phi1 + wrap(phi2 - phi1) / 2, which is the same
+    except that it does not jump when phi1 and phi2 straddle +-pi.
+    """
+    a1, a2, a3 = axis_basis(a3)
+    b1 = R @ a1  # eq. 12: b_i = R a_i
+    b2 = R @ a2
+    p1 = b1 - (b1 @ a3)[..., None] * a3
+    p2 = b2 - (b2 @ a3)[..., None] * a3
+    n1 = np.linalg.norm(p1, axis=-1, keepdims=True)
+    n2 = np.linalg.norm(p2, axis=-1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u1 = p1 / n1
+        u2 = p2 / n2
+    b1_bar = np.where(n1 >= tol, u1, np.cross(u2, a3))
+    b2_bar = np.where(n2 >= tol, u2, np.cross(a3, b1_bar))
+    phi1 = np.arctan2(b1_bar @ a2, b1_bar @ a1)  # eq. 13
+    phi2 = np.arctan2(-(b2_bar @ a1), b2_bar @ a2)
+    return wrap_angle(phi1 + wrap_angle(phi2 - phi1) / 2)

@@ -1,0 +1,140 @@
+"""Kinematics of triangular Cosserat point elements (Solav, Rubin & Wolf 2014, sec. 2.1-2.2).
+
+A TCPE is a triangle of three cluster markers; its present positions x_0, x_1, x_2 are compared
+with their positions X_0, X_1, X_2 in a reference frame. Arrays hold the vertices on the
+second-to-last axis: ``x_tri : (..., 3, 3) ndarray, mm`` is (vertex, coordinate).
+"""
+
+from __future__ import annotations
+
+from itertools import combinations
+
+import numpy as np
+
+from .rotations import quat_from_matrix
+
+__all__ = [
+    "DEGENERATE_TOL",
+    "triangle_indices",
+    "directors",
+    "deformation_gradients",
+    "is_degenerate",
+    "tcpe_kinematics",
+]
+
+#: A triangle is degenerate where |d1 x d2| < DEGENERATE_TOL * (sum of its squared edge lengths).
+DEGENERATE_TOL = 1e-6
+
+
+def triangle_indices(n_markers: int) -> np.ndarray:
+    """All C(n, 3) triangles of a cluster in lexicographic order: (n_tcpes, 3) int ndarray."""
+    return np.array(list(combinations(range(n_markers), 3)), dtype=np.intp).reshape(-1, 3)
+
+
+def directors(x_tri: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. 5: d1 = x1 - x0, d2 = x2 - x0 and the cross product d1 x d2, each (..., 3)."""
+    d1 = x_tri[..., 1, :] - x_tri[..., 0, :]
+    d2 = x_tri[..., 2, :] - x_tri[..., 0, :]
+    return d1, d2, np.cross(d1, d2)
+
+
+def is_degenerate(x_tri: np.ndarray, tol: float = DEGENERATE_TOL) -> np.ndarray:
+    """True where a triangle's area is negligible against its edges (or it holds a NaN): (...)."""
+    d1, d2, n = directors(x_tri)
+    edges = (d1 * d1).sum(-1) + (d2 * d2).sum(-1) + ((d2 - d1) ** 2).sum(-1)
+    return ~(np.linalg.norm(n, axis=-1) >= tol * edges)
+
+
+def deformation_gradients(x_tri: np.ndarray, X_tri: np.ndarray) -> np.ndarray:
+    """Eqs. 5-7: F = d_i (x) D^i of each triangle: (..., 3, 3) -> (..., 3, 3).
+
+    This is the plain form, used by the tests and for F itself; ``tcpe_kinematics`` computes R and
+    ||E|| from the equivalent 2x2 closed form.
+    """
+    d1, d2, n = directors(x_tri)
+    D1, D2, N = directors(X_tri)
+    d3 = n / np.linalg.norm(n, axis=-1, keepdims=True)  # eq. 5
+    sqrt_D = np.linalg.norm(N, axis=-1, keepdims=True)
+    D3 = N / sqrt_D
+    D_up1 = np.cross(D2, D3) / sqrt_D  # eq. 6: reciprocal directors, D^i . D_j = delta
+    D_up2 = np.cross(D3, D1) / sqrt_D
+    D_up3 = D3
+    return (  # eq. 7
+        d1[..., :, None] * D_up1[..., None, :]
+        + d2[..., :, None] * D_up2[..., None, :]
+        + d3[..., :, None] * D_up3[..., None, :]
+    )
+
+
+def _plane_frame(d1: np.ndarray, n: np.ndarray):
+    """Orthonormal frame (e1, e2, e3) of a triangle's plane: e1 along d1, e3 its unit normal."""
+    len_d1 = np.linalg.norm(d1, axis=-1)
+    area2 = np.linalg.norm(n, axis=-1)  # d^{1/2} of eq. 5
+    e1 = d1 / len_d1[..., None]
+    e3 = n / area2[..., None]
+    e2 = np.cross(e3, e1)
+    return e1, e2, e3, len_d1, area2
+
+
+def tcpe_kinematics(x_tri: np.ndarray, X_tri: np.ndarray) -> dict[str, np.ndarray]:
+    """Rotation and strain of each TCPE, eqs. 5-10 and 14, in closed form.
+
+    Parameters
+    ----------
+    x_tri : (..., 3, 3) ndarray, mm. Present vertex positions.
+    X_tri : (..., 3, 3) ndarray, mm. Reference vertex positions (broadcast against x_tri).
+
+    Returns
+    -------
+    dict with
+        ``R`` : (..., 3, 3) rotation tensors of F = R M (eq. 8),
+        ``q`` : (..., 4) their quaternions (w >= 0),
+        ``E_norm`` : (...) the strain norms ||E|| (eq. 14),
+        ``valid`` : (...) bool, False where a vertex is not finite or the triangle is degenerate
+        in either configuration; R, q and E_norm are NaN there.
+
+    Notes
+    -----
+    F maps the reference unit normal D_3 to the present unit normal d_3 (eq. 7 with D^3 = D_3), so
+    with in-plane orthonormal frames (E_1, E_2, D_3) and (e_1, e_2, d_3), F = Q_x diag(f, 1) Q_X^T
+    where f is the 2x2 upper-triangular map of the triangle's coordinates in those frames. Then
+    R = Q_x diag(r(theta), 1) Q_X^T with theta = atan2(f21 - f12, f11 + f22) the polar angle of f
+    (det f > 0 by construction), and C = F^T F has D_3 as eigenvector of eigenvalue 1, so
+    ||E|| = ||(f^T f - I) / 2|| (eqs. 9, 14). Both equal the 3x3 polar decomposition of eq. 8-10.
+    """
+    X_tri = np.broadcast_to(X_tri, x_tri.shape)
+    valid = ~(is_degenerate(x_tri) | is_degenerate(X_tri))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d1, d2, n = directors(x_tri)
+        D1, D2, N = directors(X_tri)
+        e1, e2, e3, p11, area_x = _plane_frame(d1, n)
+        E1, E2, E3, q11, area_X = _plane_frame(D1, N)
+        # triangle coordinates in the plane frames: d1 -> (p11, 0), d2 -> (p12, p22); same for D
+        p12 = (d2 * e1).sum(-1)
+        p22 = area_x / p11
+        q12 = (D2 * E1).sum(-1)
+        q22 = area_X / q11
+        # f = P Q^-1, both upper triangular
+        f11 = p11 / q11
+        f22 = p22 / q22
+        f12 = (p12 - f11 * q12) / q22
+        theta = np.arctan2(-f12, f11 + f22)
+        c, s = np.cos(theta), np.sin(theta)
+        # R = e1 (x) (c E1 - s E2) + e2 (x) (s E1 + c E2) + e3 (x) E3
+        g1 = c[..., None] * E1 - s[..., None] * E2
+        g2 = s[..., None] * E1 + c[..., None] * E2
+        R = (
+            e1[..., :, None] * g1[..., None, :]
+            + e2[..., :, None] * g2[..., None, :]
+            + e3[..., :, None] * E3[..., None, :]
+        )
+        # E = (f^T f - I) / 2 in the reference plane frame (eq. 9); the normal direction is 0
+        E11 = (f11 * f11 - 1) / 2
+        E12 = f11 * f12 / 2
+        E22 = (f12 * f12 + f22 * f22 - 1) / 2
+        E_norm = np.sqrt(E11 * E11 + 2 * E12 * E12 + E22 * E22)  # eq. 14
+    R = np.where(valid[..., None, None], R, np.nan)
+    E_norm = np.where(valid, E_norm, np.nan)
+    q = np.full(valid.shape + (4,), np.nan)
+    q[valid] = quat_from_matrix(R[valid])
+    return {"R": R, "q": q, "E_norm": E_norm, "valid": valid}
