@@ -63,7 +63,7 @@ class EngineSettings:
             raise ValueError(f"min_group must be at least 1, got {self.min_group}")
 
     def chunk_frames(self, n_tcpes: int) -> int:
-        per_frame = n_tcpes * n_tcpes + n_tcpes * (n_tcpes - 1) // 2 + 16 * n_tcpes
+        per_frame = 64 * n_tcpes  # the per-TCPE arrays and a block of relative rotations
         return max(1, min(8192, self.chunk_elements // max(per_frame, 1)))
 
 

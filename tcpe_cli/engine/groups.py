@@ -9,46 +9,49 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-import scipy.sparse
 
 __all__ = ["relative_rotation_norms", "normalise", "select_group"]
 
 
-@lru_cache(maxsize=8)
-def _pairs(n_tcpes: int):
-    """Upper-triangle pairs (I < J): flat indices into (T, T) and the (T, P) incidence matrix."""
-    i, j = np.triu_indices(n_tcpes, k=1)
-    n_pairs = i.size
-    incidence = scipy.sparse.csr_matrix(
-        (np.ones(2 * n_pairs), (np.concatenate([i, j]), np.tile(np.arange(n_pairs), 2))),
-        shape=(n_tcpes, n_pairs),
-    )
-    return i, j, i * n_tcpes + j, incidence
-
-
-def relative_rotation_norms(R: np.ndarray, valid: np.ndarray) -> np.ndarray:
+def relative_rotation_norms(
+    R: np.ndarray, valid: np.ndarray, *, block_elements: int = 1 << 18
+) -> np.ndarray:
     """||dphi||_I of eq. 16, rad: R (n_frames, n_tcpes, 3, 3), valid (n_frames, n_tcpes).
 
-    dphi_I/J = arccos((tr(R_I R_J^T) - 1) / 2) (eq. 15) for every valid pair; it is symmetric, so
-    it is computed once per pair I < J and added to both rows. N_tri is the number of valid TCPEs
-    of the frame; the norm is NaN for invalid TCPEs and where N_tri < 2.
+    dphi_I/J = arccos((tr(R_I R_J^T) - 1) / 2) (eq. 15) for every valid pair; N_tri is the number
+    of valid TCPEs of the frame; the norm is NaN for invalid TCPEs and where N_tri < 2.
+
+    dphi is symmetric, so it is computed once per pair I < J and added to the sums of both. The
+    pairs are taken in blocks of rows I (a loop over blocks, not over TCPEs): each block is the
+    traces tr(R_I R_J^T) = vec(R_I) . vec(R_J) for J >= the block's first row, one matrix product
+    of about ``block_elements`` entries, so the work stays in cache and no (T, T) array is made.
     """
     n_frames, n_tcpes = valid.shape
-    i, j, flat, incidence = _pairs(n_tcpes)
     G = np.where(valid[..., None, None], R, 0.0).reshape(n_frames, n_tcpes, 9)
-    traces = (G @ np.swapaxes(G, -1, -2)).reshape(n_frames, -1)  # tr(R_I R_J^T)
-    c = traces[:, flat]
-    c -= 1.0
-    c *= 0.5
-    np.clip(c, -1.0, 1.0, out=c)
-    dphi = np.arccos(c, out=c)  # eq. 15
-    if not valid.all():
-        dphi *= valid[:, i] & valid[:, j]
-    sums = np.asarray((incidence @ dphi.T).T)
+    sums = np.zeros((n_frames, n_tcpes))
+    partial = not valid.all()
+    rows = max(32, block_elements // max(1, n_frames * n_tcpes))
+    for a in range(0, n_tcpes, rows):
+        b = min(a + rows, n_tcpes)
+        c = G[:, a:b] @ np.swapaxes(G[:, a:], -1, -2)  # (frames, I in [a, b), J >= a)
+        c -= 1.0
+        c *= 0.5
+        np.clip(c, -1.0, 1.0, out=c)
+        dphi = np.arccos(c, out=c)  # eq. 15
+        dphi[:, :, : b - a] *= _strict_upper(b - a)  # keep J > I only
+        if partial:
+            dphi *= valid[:, a:b, None] & valid[:, None, a:]
+        sums[:, a:b] += dphi.sum(-1)  # row I: the pairs (I, J > I)
+        sums[:, a:] += dphi.sum(-2)  # column J: the pairs (I < J, J)
     n_tri = valid.sum(-1, keepdims=True)
     with np.errstate(divide="ignore", invalid="ignore"):
         norms = sums / (n_tri - 1)  # eq. 16
     return np.where(valid & (n_tri >= 2), norms, np.nan)
+
+
+@lru_cache(maxsize=16)
+def _strict_upper(n: int) -> np.ndarray:
+    return np.triu(np.ones((n, n)), k=1)
 
 
 def normalise(values: np.ndarray, valid: np.ndarray) -> np.ndarray:

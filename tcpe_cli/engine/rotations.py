@@ -87,23 +87,30 @@ def quat_from_matrix(R: np.ndarray) -> np.ndarray:
     return quat_canonical(col)
 
 
-def nearest_rotation_quat(M: np.ndarray, *, max_iter: int = 60) -> np.ndarray:
+def nearest_rotation_quat(M: np.ndarray) -> np.ndarray:
     """Quaternion (w >= 0) of the proper rotation R maximising tr(R^T M): (..., 3, 3) -> (..., 4).
 
     This is U diag(1, 1, det(U V^T)) V^T of the SVD M = U S V^T (eq. 23's R-hat), and the polar
-    rotation of M when det M > 0 (eq. 8). Closed form instead of a batched SVD: the largest root of
-    the characteristic polynomial of the 4x4 Horn matrix K by Newton's method from an upper bound
-    (monotone for a polynomial with real roots), then its eigenvector as the column of adj(K - l I)
-    of largest norm.
+    rotation of M when det M > 0 (eq. 8): the top eigenvector of the Horn matrix K(M).
     """
-    K = _horn_matrix(M)
+    return _top_eigenvector(_horn_matrix(M))
+
+
+def _top_eigenvector(K: np.ndarray, *, max_iter: int = 60) -> np.ndarray:
+    """Unit eigenvector (first component >= 0) of the largest eigenvalue of symmetric traceless
+    (..., 4, 4) matrices, in closed form instead of a batched LAPACK call.
+
+    The largest root of the characteristic polynomial by Newton's method from an upper bound
+    (monotone for a polynomial with real roots), then the eigenvector as the column of
+    adj(K - l I) = c v v^T with the largest diagonal entry.
+    """
     K2 = K @ K
     p2 = np.trace(K2, axis1=-2, axis2=-1)
     p3 = np.einsum("...ij,...ij->...", K2, K)
     p4 = np.einsum("...ij,...ij->...", K2, K2)
     # det(K - l I) = l^4 + c2 l^2 + c1 l + c0 for traceless K (Newton's identities).
     c2, c1, c0 = -p2 / 2, -p3 / 3, (p2 * p2 - 2 * p4) / 8
-    lam = np.sqrt(p2)  # >= the largest eigenvalue: sum of squared eigenvalues is p2
+    lam = np.sqrt(p2)  # >= the largest eigenvalue: the squared eigenvalues sum to p2
     for _ in range(max_iter):
         f = ((lam * lam + c2) * lam + c1) * lam + c0
         df = (4 * lam * lam + 2 * c2) * lam + c1
@@ -112,9 +119,8 @@ def nearest_rotation_quat(M: np.ndarray, *, max_iter: int = 60) -> np.ndarray:
         lam = lam - step
         if np.all(np.abs(step) <= 1e-15 * np.maximum(lam, 1.0)):
             break
-    A = K - lam[..., None, None] * np.eye(4)
-    adj = _adjugate4(A)
-    k = np.argmax(np.abs(np.diagonal(adj, axis1=-2, axis2=-1)), axis=-1)  # adj ~ v v^T
+    adj = _adjugate4(K - lam[..., None, None] * np.eye(4))
+    k = np.argmax(np.abs(np.diagonal(adj, axis1=-2, axis2=-1)), axis=-1)
     col = np.take_along_axis(adj, k[..., None, None], axis=-1)[..., 0]
     return quat_canonical(col)
 
@@ -207,7 +213,7 @@ def karcher_mean_quat(
 
     Parameters
     ----------
-    q : (..., N, 4) ndarray, unit quaternions (either sign).
+    q : (..., N, 4) ndarray, unit quaternions (either sign); broadcast against mask.
     mask : (..., N) bool ndarray, the members of each set; every set needs at least one.
     tol : stop a set when the norm of its update is below this, rad.
     max_iter : iterations at most.
@@ -221,27 +227,53 @@ def karcher_mean_quat(
     -----
     Started from the chordal mean (the members' rotation matrices summed and projected onto SO(3)),
     then the fixed point R <- R exp(mean_i log(R^T R_i)) (Sharf, Wolf & Rubin 2010), iterated
-    only for the sets that have not converged.
+    only for the sets that have not converged. Members are first packed to the front of each set,
+    so small groups cost little.
     """
-    weights = mask.astype(np.float64)
-    count = weights.sum(axis=-1)
-    chordal = np.einsum("...n,...nij->...ij", weights, matrix_from_quat(q))
-    q_avg = nearest_rotation_quat(chordal)
-    batch = q_avg.shape[:-1]
-    q_avg = q_avg.reshape(-1, 4)
-    members = q.reshape(-1, q.shape[-2], 4)
-    weights = (weights / count[..., None]).reshape(-1, q.shape[-2])
+    batch, n = mask.shape[:-1], mask.shape[-1]
+    mask = mask.reshape(-1, n)
+    q = np.broadcast_to(q, batch + (n, 4)).reshape(-1, n, 4)
+    size = mask.sum(-1)
+    k = max(int(size.max(initial=0)), 1)
+    if k < n:  # pack the members of each set into its first k slots
+        order = np.argsort(~mask, axis=-1, kind="stable")[:, :k]
+        q = np.take_along_axis(q, order[..., None], axis=1)
+        mask = np.take_along_axis(mask, order, axis=1)
+    weights = mask / np.maximum(size, 1)[:, None]
+    # chordal mean: sum_i tr(R^T R_i) = 4 q^T S q - 1 with S = mean_i q_i q_i^T, so the
+    # projection of sum_i R_i onto SO(3) is the top eigenvector of S (of traceless 4 S - I)
+    S = np.einsum("an,ani,anj->aij", weights, q, q)
+    q_avg = _top_eigenvector(4 * S - np.eye(4))
     active = np.arange(q_avg.shape[0])
     for _ in range(max_iter):
         if active.size == 0:
             break
-        rel = quat_multiply(quat_conjugate(q_avg[active])[:, None, :], members[active])
-        step = np.einsum("an,anj->aj", weights[active], quat_log(rel))  # eq. 19 gradient
+        rel = q[active] @ _conjugate_left_matrix(q_avg[active])  # R_avg^T R_i, as quaternions
+        step = _weighted_log_sum(rel, weights[active])  # eq. 19 gradient: mean of the logs
         q_avg[active] = quat_canonical(quat_multiply(q_avg[active], quat_exp(step)))
-        active = active[np.linalg.norm(step, axis=-1) >= tol]
+        active = active[np.sqrt(np.einsum("aj,aj->a", step, step)) >= tol]
     converged = np.ones(q_avg.shape[0], dtype=bool)
     converged[active] = False
     return q_avg.reshape(batch + (4,)), converged.reshape(batch)
+
+
+def _conjugate_left_matrix(p: np.ndarray) -> np.ndarray:
+    """(..., 4, 4) matrices L with q @ L = conj(p) q for row quaternions q."""
+    w, x, y, z = np.moveaxis(p, -1, 0)
+    rows = [[w, x, y, z], [-x, w, z, -y], [-y, -z, w, x], [-z, y, -x, w]]  # conj(p) q = rows @ q
+    return np.swapaxes(np.stack([np.stack(r, -1) for r in rows], -2), -1, -2)
+
+
+def _weighted_log_sum(rel: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """sum_n weights_n log(rel_n) as rotation vectors: (a, n, 4), (a, n) -> (a, 3)."""
+    w = rel[..., 0]
+    v = rel[..., 1:]
+    s = np.sqrt(np.einsum("anj,anj->an", v, v))
+    aw = np.abs(w)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        factor = np.where(s > 0, 2.0 * np.arctan2(s, aw) / s, 2.0 / aw)
+    factor = np.where(w < 0, -factor, factor) * weights
+    return np.einsum("an,anj->aj", factor, v)
 
 
 def karcher_mean(

@@ -40,9 +40,7 @@ def directors(x_tri: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def is_degenerate(x_tri: np.ndarray, tol: float = DEGENERATE_TOL) -> np.ndarray:
     """True where a triangle's area is negligible against its edges (or it holds a NaN): (...)."""
-    d1, d2, n = directors(x_tri)
-    edges = (d1 * d1).sum(-1) + (d2 * d2).sum(-1) + ((d2 - d1) ** 2).sum(-1)
-    return ~(np.linalg.norm(n, axis=-1) >= tol * edges)
+    return ~_plane_frames(x_tri, tol)["valid"]
 
 
 def deformation_gradients(x_tri: np.ndarray, X_tri: np.ndarray) -> np.ndarray:
@@ -66,14 +64,26 @@ def deformation_gradients(x_tri: np.ndarray, X_tri: np.ndarray) -> np.ndarray:
     )
 
 
-def _plane_frame(d1: np.ndarray, n: np.ndarray):
-    """Orthonormal frame (e1, e2, e3) of a triangle's plane: e1 along d1, e3 its unit normal."""
-    len_d1 = np.linalg.norm(d1, axis=-1)
-    area2 = np.linalg.norm(n, axis=-1)  # d^{1/2} of eq. 5
-    e1 = d1 / len_d1[..., None]
-    e3 = n / area2[..., None]
-    e2 = np.cross(e3, e1)
-    return e1, e2, e3, len_d1, area2
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("...i,...i->...", a, b)
+
+
+def _plane_frames(x_tri: np.ndarray, tol: float = DEGENERATE_TOL) -> dict[str, np.ndarray]:
+    """Orthonormal frame (e1, e2, e3) of each triangle's plane, e1 along d1 and e3 = d_3 of eq. 5,
+    the triangle's coordinates in it (d1 -> (l1, 0), d2 -> (c2, h2)) and its validity."""
+    d1, d2, n = directors(x_tri)
+    l1 = np.sqrt(_dot(d1, d1))
+    area2 = np.sqrt(_dot(n, n))  # d^{1/2} of eq. 5
+    edges = l1 * l1 + _dot(d2, d2) + _dot(d2 - d1, d2 - d1)
+    valid = area2 >= tol * edges  # False for NaN too
+    with np.errstate(divide="ignore", invalid="ignore"):
+        e1 = d1 / l1[..., None]
+        e3 = n / area2[..., None]
+        e2 = np.cross(e3, e1)
+        return {
+            "e1": e1, "e2": e2, "e3": e3, "l1": l1, "c2": _dot(d2, e1), "h2": area2 / l1,
+            "valid": valid,
+        }  # fmt: skip
 
 
 def tcpe_kinematics(x_tri: np.ndarray, X_tri: np.ndarray) -> dict[str, np.ndarray]:
@@ -82,7 +92,8 @@ def tcpe_kinematics(x_tri: np.ndarray, X_tri: np.ndarray) -> dict[str, np.ndarra
     Parameters
     ----------
     x_tri : (..., 3, 3) ndarray, mm. Present vertex positions.
-    X_tri : (..., 3, 3) ndarray, mm. Reference vertex positions (broadcast against x_tri).
+    X_tri : (..., 3, 3) ndarray, mm. Reference vertex positions (broadcast against x_tri, and
+        best given without the frames axis: its frames are computed once).
 
     Returns
     -------
@@ -102,39 +113,30 @@ def tcpe_kinematics(x_tri: np.ndarray, X_tri: np.ndarray) -> dict[str, np.ndarra
     (det f > 0 by construction), and C = F^T F has D_3 as eigenvector of eigenvalue 1, so
     ||E|| = ||(f^T f - I) / 2|| (eqs. 9, 14). Both equal the 3x3 polar decomposition of eq. 8-10.
     """
-    X_tri = np.broadcast_to(X_tri, x_tri.shape)
-    valid = ~(is_degenerate(x_tri) | is_degenerate(X_tri))
+    cur = _plane_frames(x_tri)
+    ref = _plane_frames(X_tri)
+    valid = cur["valid"] & ref["valid"]
     with np.errstate(divide="ignore", invalid="ignore"):
-        d1, d2, n = directors(x_tri)
-        D1, D2, N = directors(X_tri)
-        e1, e2, e3, p11, area_x = _plane_frame(d1, n)
-        E1, E2, E3, q11, area_X = _plane_frame(D1, N)
-        # triangle coordinates in the plane frames: d1 -> (p11, 0), d2 -> (p12, p22); same for D
-        p12 = (d2 * e1).sum(-1)
-        p22 = area_x / p11
-        q12 = (D2 * E1).sum(-1)
-        q22 = area_X / q11
-        # f = P Q^-1, both upper triangular
-        f11 = p11 / q11
-        f22 = p22 / q22
-        f12 = (p12 - f11 * q12) / q22
+        # f = P Q^-1 with P, Q the upper-triangular coordinate matrices of the two triangles
+        f11 = cur["l1"] / ref["l1"]
+        f22 = cur["h2"] / ref["h2"]
+        f12 = (cur["c2"] - f11 * ref["c2"]) / ref["h2"]
         theta = np.arctan2(-f12, f11 + f22)
-        c, s = np.cos(theta), np.sin(theta)
+        c, s = np.cos(theta)[..., None], np.sin(theta)[..., None]
         # R = e1 (x) (c E1 - s E2) + e2 (x) (s E1 + c E2) + e3 (x) E3
-        g1 = c[..., None] * E1 - s[..., None] * E2
-        g2 = s[..., None] * E1 + c[..., None] * E2
-        R = (
-            e1[..., :, None] * g1[..., None, :]
-            + e2[..., :, None] * g2[..., None, :]
-            + e3[..., :, None] * E3[..., None, :]
+        rows = np.stack(
+            np.broadcast_arrays(c * ref["e1"] - s * ref["e2"], s * ref["e1"] + c * ref["e2"], ref["e3"]),
+            axis=-2,
         )
+        cols = np.stack([cur["e1"], cur["e2"], cur["e3"]], axis=-1)
+        R = cols @ rows
         # E = (f^T f - I) / 2 in the reference plane frame (eq. 9); the normal direction is 0
         E11 = (f11 * f11 - 1) / 2
         E12 = f11 * f12 / 2
         E22 = (f12 * f12 + f22 * f22 - 1) / 2
         E_norm = np.sqrt(E11 * E11 + 2 * E12 * E12 + E22 * E22)  # eq. 14
-    R = np.where(valid[..., None, None], R, np.nan)
-    E_norm = np.where(valid, E_norm, np.nan)
+    R[~valid] = np.nan
+    E_norm[~valid] = np.nan
     q = np.full(valid.shape + (4,), np.nan)
     q[valid] = quat_from_matrix(R[valid])
     return {"R": R, "q": q, "E_norm": E_norm, "valid": valid}
