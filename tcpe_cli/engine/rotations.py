@@ -242,18 +242,24 @@ def karcher_mean_quat(
     weights = mask / np.maximum(size, 1)[:, None]
     # chordal mean: sum_i tr(R^T R_i) = 4 q^T S q - 1 with S = mean_i q_i q_i^T, so the
     # projection of sum_i R_i onto SO(3) is the top eigenvector of S (of traceless 4 S - I)
-    S = np.einsum("an,ani,anj->aij", weights, q, q)
+    S = np.swapaxes(q * weights[..., None], -1, -2) @ q
     q_avg = _top_eigenvector(4 * S - np.eye(4))
-    active = np.arange(q_avg.shape[0])
+    converged = np.zeros(q_avg.shape[0], dtype=bool)
+    active = np.arange(q_avg.shape[0])  # the sets still iterating, packed into q_a, w_a, avg_a
+    q_a, w_a, avg_a = q, weights, q_avg.copy()
     for _ in range(max_iter):
+        rel = q_a @ _conjugate_left_matrix(avg_a)  # R_avg^T R_i, as quaternions
+        step = _weighted_log_sum(rel, w_a)  # eq. 19 gradient: the mean of the logs
+        avg_a = quat_canonical(quat_multiply(avg_a, quat_exp(step)))
+        done = np.einsum("aj,aj->a", step, step) < tol * tol
+        if done.any():
+            q_avg[active[done]] = avg_a[done]
+            converged[active[done]] = True
+            keep = ~done
+            active, q_a, w_a, avg_a = active[keep], q_a[keep], w_a[keep], avg_a[keep]
         if active.size == 0:
             break
-        rel = q[active] @ _conjugate_left_matrix(q_avg[active])  # R_avg^T R_i, as quaternions
-        step = _weighted_log_sum(rel, weights[active])  # eq. 19 gradient: mean of the logs
-        q_avg[active] = quat_canonical(quat_multiply(q_avg[active], quat_exp(step)))
-        active = active[np.sqrt(np.einsum("aj,aj->a", step, step)) >= tol]
-    converged = np.ones(q_avg.shape[0], dtype=bool)
-    converged[active] = False
+    q_avg[active] = avg_a
     return q_avg.reshape(batch + (4,)), converged.reshape(batch)
 
 
@@ -268,12 +274,12 @@ def _weighted_log_sum(rel: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """sum_n weights_n log(rel_n) as rotation vectors: (a, n, 4), (a, n) -> (a, 3)."""
     w = rel[..., 0]
     v = rel[..., 1:]
-    s = np.sqrt(np.einsum("anj,anj->an", v, v))
+    s = np.sqrt((v * v).sum(-1))
     aw = np.abs(w)
     with np.errstate(divide="ignore", invalid="ignore"):
         factor = np.where(s > 0, 2.0 * np.arctan2(s, aw) / s, 2.0 / aw)
     factor = np.where(w < 0, -factor, factor) * weights
-    return np.einsum("an,anj->aj", factor, v)
+    return (factor[:, None, :] @ v)[:, 0]
 
 
 def karcher_mean(
