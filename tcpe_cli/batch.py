@@ -1,0 +1,262 @@
+"""One trial file -> its outputs; many files in parallel processes (or on a Dask cluster).
+
+``process_file`` is the unit of work of ``tcpe run`` and of every batch worker: it reads the file,
+runs the engine streaming the per-TCPE table to disk, writes every output atomically and returns
+the small TrialErrors the pooled report is made from.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections.abc import Callable, Iterable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import __version__
+from .errors import InputFileError, SettingsError, TcpeError
+from .io import read_trial
+from .output.parquet import TriangleTableWriter, write_frames
+from .output.report import TrialErrors, pooled_report, table1, trial_errors, write_report
+from .pipeline import Settings, analyse_trial, select, tcpe_names
+
+__all__ = [
+    "TRIAL_SUFFIXES",
+    "RunOptions",
+    "OutputPaths",
+    "output_paths",
+    "process_file",
+    "find_trials",
+    "BatchItem",
+    "BatchResult",
+    "run_batch",
+]
+
+TRIAL_SUFFIXES = (".c3d", ".csv")
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How outputs are made (the same for every file of a batch)."""
+
+    plots: bool = False
+    parse_timeout: float = 60.0
+
+
+@dataclass(frozen=True)
+class OutputPaths:
+    frames: Path
+    triangles: Path
+    report_md: Path
+    report_json: Path
+    report_html: Path
+    figures: dict[str, Path]
+
+
+def output_paths(out_dir: Path, stem: str) -> OutputPaths:
+    p = lambda suffix: out_dir / f"{stem}{suffix}"  # noqa: E731
+    return OutputPaths(
+        frames=p(".tcpe.parquet"),
+        triangles=p(".tcpe-triangles.parquet"),
+        report_md=p(".tcpe-report.md"),
+        report_json=p(".tcpe-report.json"),
+        report_html=p(".tcpe-report.html"),
+        figures={k: p(f".tcpe-fig-{k}.png") for k in ("angles", "strain", "rotation", "selection")},
+    )
+
+
+def sha256_of(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def process_file(
+    path: str | Path, out_dir: str | Path | None, settings: Settings,
+    options: RunOptions = RunOptions(),
+) -> tuple[TrialErrors, dict]:  # fmt: skip
+    """Read one trial, analyse it, write its outputs; return its errors and its report.
+
+    Parameters
+    ----------
+    path : a .c3d or .csv trial.
+    out_dir : where the outputs go; None puts them beside the file.
+    settings : Settings.
+    options : RunOptions.
+
+    Raises
+    ------
+    TcpeError : the file cannot be read, or the settings do not fit it. No output is left
+        half-written; earlier outputs of the same trial are replaced only by complete ones.
+    """
+    path = Path(path)
+    trial = read_trial(path, parse_timeout=options.parse_timeout)
+    out = Path(out_dir) if out_dir is not None else path.parent
+    paths = output_paths(out, path.stem)
+    selection = select(trial, settings)
+    labels = tcpe_names(trial, selection)
+    metadata = {
+        "source": path.name,
+        "source_sha256": sha256_of(path),
+        "rate_hz": trial.rate,
+        **selection.describe(trial),
+        "threshold": settings.threshold,
+        "min_group": settings.min_group,
+        "deformable_strain": settings.deformable_strain,
+        "tcpe_cli_version": __version__,
+    }
+    with TriangleTableWriter(paths.triangles, trial.first_frame, metadata) as tri_writer:
+        tri_writer.set_labels(labels)
+        tr = analyse_trial(trial, settings, on_chunk=tri_writer.write, selection=selection,
+                           keep_tcpes=options.plots)  # fmt: skip
+    write_frames(tr, paths.frames, metadata)
+    errors = trial_errors(tr, path.stem)
+    report = table1([errors], path.stem)
+    report["warnings"] = errors.warnings
+    write_report(report, paths.report_md, paths.report_json)
+    if options.plots:
+        from .output.figures import write_trial_figures  # matplotlib only when plotting
+
+        write_trial_figures(tr, report, paths)
+    return errors, report
+
+
+def find_trials(paths: Iterable[str | Path]) -> list[tuple[Path, Path]]:
+    """Trial files under the given files and folders: (file, the folder it is relative to).
+
+    Folders are searched recursively for .c3d and .csv files (any case), in sorted order.
+
+    Raises
+    ------
+    InputFileError : a path that does not exist, or a file of another kind given by name.
+    """
+    found: list[tuple[Path, Path]] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            files = sorted(f for f in p.rglob("*") if f.is_file()
+                           and f.suffix.lower() in TRIAL_SUFFIXES and not f.name.startswith("."))
+            found += [(f, p) for f in files]
+        elif p.is_file():
+            found.append((p, p.parent))
+        else:
+            raise InputFileError("no such file or folder", p)
+    return found
+
+
+@dataclass
+class BatchItem:
+    path: Path
+    out_dir: Path
+    errors: TrialErrors | None = None
+    error: str | None = None
+
+
+@dataclass
+class BatchResult:
+    items: list[BatchItem] = field(default_factory=list)
+    report: dict = field(default_factory=dict)
+
+    @property
+    def failures(self) -> list[BatchItem]:
+        return [i for i in self.items if i.error is not None]
+
+
+def _plan(trials: list[tuple[Path, Path]], out: Path | None) -> list[BatchItem]:
+    """Each trial's output folder: beside it, or mirrored inside ``out`` relative to its root.
+
+    With several roots, each root's own name is a first level inside ``out``. Two trials that
+    would still write the same outputs are refused before anything runs.
+    """
+    roots = {root for _, root in trials}
+    items = []
+    for f, root in trials:
+        if out is None:
+            target = f.parent
+        else:
+            rel = f.parent.relative_to(root)
+            target = out / root.name / rel if len(roots) > 1 else out / rel
+        items.append(BatchItem(f, target))
+    seen: dict[tuple[Path, str], Path] = {}
+    for item in items:
+        key = (item.out_dir, item.path.stem)
+        if key in seen and seen[key] != item.path:
+            raise SettingsError(
+                f"{seen[key]} and {item.path} would write the same outputs in {item.out_dir}; "
+                "give them different names or folders"
+            )
+        seen[key] = item.path
+    return items
+
+
+def _work(path: Path, out_dir: Path, settings: Settings, options: RunOptions) -> TrialErrors:
+    return process_file(path, out_dir, settings, options)[0]
+
+
+def run_batch(
+    paths: Iterable[str | Path],
+    settings: Settings,
+    *,
+    out: str | Path | None = None,
+    jobs: int | None = None,
+    options: RunOptions = RunOptions(),
+    progress: Callable[[BatchItem, int, int], None] | None = None,
+) -> BatchResult:
+    """Process many trials in parallel processes, then write the pooled report.
+
+    Parameters
+    ----------
+    paths : files and folders (searched recursively for .c3d and .csv).
+    settings : Settings, the same for every trial.
+    out : the output folder; each trial's folder relative to the path it was found under is
+        mirrored inside it. None writes beside each file and the pooled report in the current
+        folder.
+    jobs : worker processes (default: all cores); 1 runs in this process.
+    options : RunOptions.
+    progress : called after each file with (item, done, total).
+
+    Returns
+    -------
+    BatchResult; a file that fails is recorded with its error and skipped.
+    """
+    trials = find_trials(paths)
+    out_path = Path(out) if out is not None else None
+    items = _plan(trials, out_path)
+    total = len(items)
+    jobs = jobs or os.cpu_count() or 1
+    done = 0
+
+    def finish(item: BatchItem, outcome: Callable[[], TrialErrors]) -> None:
+        nonlocal done
+        try:
+            item.errors = outcome()
+        except TcpeError as exc:
+            item.error = str(exc)
+        except Exception as exc:  # a worker's unexpected failure is that file's error
+            item.error = f"{type(exc).__name__}: {exc}"
+        done += 1
+        if progress is not None:
+            progress(item, done, total)
+
+    if jobs == 1 or total <= 1:
+        for item in items:
+            finish(item, lambda item=item: _work(item.path, item.out_dir, settings, options))
+    else:
+        with ProcessPoolExecutor(max_workers=min(jobs, total)) as pool:
+            futures: dict[Future, BatchItem] = {
+                pool.submit(_work, i.path, i.out_dir, settings, options): i for i in items
+            }
+            pending = set(futures)
+            while pending:
+                ready, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in ready:
+                    finish(futures[fut], fut.result)
+    result = BatchResult(items)
+    ok = [i.errors for i in items if i.errors is not None]
+    failures = [(str(i.path), i.error) for i in items if i.error is not None]
+    result.report = pooled_report(ok, failures)
+    report_dir = out_path if out_path is not None else Path.cwd()
+    write_report(result.report, report_dir / "tcpe-report.md", report_dir / "tcpe-report.json")
+    return result

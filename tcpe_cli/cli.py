@@ -1,0 +1,232 @@
+"""The ``tcpe`` command line: Typer commands that parse, call the library, format and exit.
+
+Exit status: 0 success, 1 a file could not be processed, 2 wrong usage. Errors are one line on
+stderr naming the file; ``--debug`` shows the traceback.
+"""
+
+from __future__ import annotations
+
+import sys
+import traceback
+from pathlib import Path
+from typing import Annotated, Optional
+
+import numpy as np
+import typer
+
+from . import __version__
+from .errors import InputFileError, OutputError, SelectionError, SettingsError, TcpeError
+
+app = typer.Typer(
+    name="tcpe",
+    help="Soft-tissue-artefact compensation with triangular Cosserat point elements "
+    "(Solav, Rubin & Wolf 2014).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+_state = {"debug": False}
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"tcpe-cli {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks of errors.")] = False,
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Show the version.")
+    ] = False,
+) -> None:
+    _state["debug"] = debug
+
+
+def _fail(exc: BaseException, code: int) -> typer.Exit:
+    if _state["debug"]:
+        traceback.print_exception(exc, file=sys.stderr)
+    typer.echo(f"tcpe: error: {exc}", err=True)
+    return typer.Exit(code)
+
+
+def _exit_code(exc: TcpeError) -> int:
+    return 2 if isinstance(exc, SelectionError | SettingsError) else 1
+
+
+# options shared by run and batch
+AxisOpt = Annotated[str, typer.Option("--axis", help="Two markers (first -> second), x, y, z or a vector '0,1,0'.")]
+ReferenceOpt = Annotated[str, typer.Option("--reference", help="Rigid reference markers, or 'none'.")]
+ClusterOpt = Annotated[Optional[str], typer.Option("--cluster", help="Cluster markers (default: every marker not in the reference).")]
+RefFrameOpt = Annotated[Optional[int], typer.Option("--ref-frame", help="Reference frame, a file frame number (default: the first with every selected marker visible).")]
+ThresholdOpt = Annotated[float, typer.Option("--threshold", help="A TCPE is in a group where its N <= threshold.")]
+MinGroupOpt = Annotated[int, typer.Option("--min-group", help="The least number of TCPEs in a group.")]
+DeformableOpt = Annotated[float, typer.Option("--deformable-strain", help="A frame is deformable where ||E||_HD exceeds this.")]
+TimeoutOpt = Annotated[float, typer.Option("--parse-timeout", help="Seconds the C3D parser may take per file.")]
+OutOpt = Annotated[Optional[Path], typer.Option("--out", help="Output folder.")]
+
+
+def _settings(axis, reference, cluster, ref_frame, threshold, min_group, deformable):
+    from .pipeline import Settings
+
+    ref = None if reference.strip().lower() == "none" else reference
+    return Settings(axis=axis, reference=ref, cluster=cluster, ref_frame=ref_frame,
+                    threshold=threshold, min_group=min_group, deformable_strain=deformable)  # fmt: skip
+
+
+@app.command()
+def info(file: Annotated[Path, typer.Argument(help="A .c3d or .csv trial.")],
+         parse_timeout: TimeoutOpt = 60.0) -> None:  # fmt: skip
+    """Rate, frames, units and every marker with its number and share of missing frames."""
+    from .io import read_trial
+
+    try:
+        trial = read_trial(file, parse_timeout=parse_timeout)
+    except TcpeError as exc:
+        raise _fail(exc, 1) from None
+    missing = trial.missing.mean(0) * 100 if trial.n_frames else np.zeros(trial.n_markers)
+    typer.echo(f"file:        {file}")
+    typer.echo(f"rate:        {trial.rate:g} Hz")
+    typer.echo(f"frames:      {trial.n_frames}")
+    typer.echo(f"first frame: {trial.first_frame}")
+    typer.echo(f"units:       {trial.units} (points are reported in mm)")
+    typer.echo(f"markers:     {trial.n_markers}")
+    width = max((len(lab) for lab in trial.labels), default=5)
+    typer.echo(f"  {'#':>3}  {'label':<{width}}  missing")
+    for k, (lab, m) in enumerate(zip(trial.labels, missing), start=1):
+        typer.echo(f"  {k:>3}  {lab:<{width}}  {m:5.1f} %")
+    for w in trial.warnings:
+        typer.echo(f"tcpe: warning: {w}", err=True)
+
+
+@app.command()
+def run(
+    file: Annotated[Path, typer.Argument(help="A .c3d or .csv trial.")],
+    axis: AxisOpt = "markers1-2",
+    reference: ReferenceOpt = "markers1-4",
+    cluster: ClusterOpt = None,
+    ref_frame: RefFrameOpt = None,
+    threshold: ThresholdOpt = 0.1,
+    min_group: MinGroupOpt = 3,
+    deformable_strain: DeformableOpt = 0.1,
+    out: OutOpt = None,
+    plots: Annotated[bool, typer.Option("--plots/--no-plots", help="Write the figures and the HTML report.")] = True,
+    parse_timeout: TimeoutOpt = 60.0,
+) -> None:
+    """Analyse one trial; write its Parquet tables and report; print its Table 1."""
+    from .batch import RunOptions, process_file
+
+    try:
+        settings = _settings(axis, reference, cluster, ref_frame, threshold, min_group,
+                             deformable_strain)  # fmt: skip
+        errors, report = process_file(file, out, settings, RunOptions(plots, parse_timeout))
+    except TcpeError as exc:
+        raise _fail(exc, _exit_code(exc)) from None
+    for w in report.get("warnings", []):
+        typer.echo(f"tcpe: warning: {file}: {w}", err=True)
+    _print_report(report)
+
+
+def _print_report(report: dict) -> None:
+    from .output.report import table_markdown
+
+    if "no_reference" in report:
+        typer.echo(f"{report['trial']}: {report['frames']} frames; {report['no_reference']}")
+    else:
+        typer.echo(f"{report['trial']}: {report['frames_compared']} of {report['frames']} frames "
+                   f"compared, {report['deformable_frames']} deformable")  # fmt: skip
+    typer.echo(table_markdown(report))
+
+
+@app.command()
+def batch(
+    paths: Annotated[list[Path], typer.Argument(help="Trial files and folders (searched recursively).")],
+    jobs: Annotated[Optional[int], typer.Option("--jobs", "-j", help="Worker processes (default: all cores).")] = None,
+    axis: AxisOpt = "markers1-2",
+    reference: ReferenceOpt = "markers1-4",
+    cluster: ClusterOpt = None,
+    ref_frame: RefFrameOpt = None,
+    threshold: ThresholdOpt = 0.1,
+    min_group: MinGroupOpt = 3,
+    deformable_strain: DeformableOpt = 0.1,
+    out: OutOpt = None,
+    plots: Annotated[bool, typer.Option("--plots/--no-plots", help="Write figures and HTML reports.")] = False,
+    parse_timeout: TimeoutOpt = 60.0,
+    compare_paper: Annotated[bool, typer.Option("--compare-paper", help="Print the paper's Table 1 beside the pooled one.")] = False,
+) -> None:
+    """Analyse many trials in parallel with the same settings; write a pooled report."""
+    from .batch import RunOptions, run_batch
+
+    try:
+        settings = _settings(axis, reference, cluster, ref_frame, threshold, min_group,
+                             deformable_strain)  # fmt: skip
+    except TcpeError as exc:
+        raise _fail(exc, 2) from None
+    if jobs is not None and jobs < 1:
+        raise _fail(SettingsError(f"--jobs must be at least 1, got {jobs}"), 2)
+    try:
+        result = _with_progress(
+            lambda progress: run_batch(paths, settings, out=out, jobs=jobs,
+                                       options=RunOptions(plots, parse_timeout), progress=progress)
+        )  # fmt: skip
+    except (InputFileError, SettingsError, OutputError) as exc:
+        raise _fail(exc, 2 if isinstance(exc, SettingsError) else 1) from None
+    if not result.items:
+        raise _fail(InputFileError("no .c3d or .csv trial found", ", ".join(map(str, paths))), 1)
+    report = result.report
+    _print_report(report)
+    if compare_paper and "no_reference" not in report:
+        from .output.report import paper_comparison_markdown
+
+        typer.echo("")
+        typer.echo(paper_comparison_markdown(report))
+    for item in result.failures:
+        typer.echo(f"tcpe: error: {item.error}" if str(item.path) in item.error
+                   else f"tcpe: error: {item.path}: {item.error}", err=True)  # fmt: skip
+    if result.failures:
+        typer.echo(f"tcpe: {len(result.failures)} of {len(result.items)} files failed", err=True)
+        raise typer.Exit(1)
+
+
+def _with_progress(job):
+    """Run job(progress_callback) with a progress bar on stderr (plain lines when not a tty)."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    console = Console(stderr=True)
+    if not console.is_terminal:
+        def plain(item, done, total):
+            status = "failed" if item.error else "ok"
+            console.print(f"[{done}/{total}] {item.path} {status}", highlight=False, markup=False)
+
+        return job(plain)
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), console=console, transient=True) as bar:  # fmt: skip
+        task = bar.add_task("trials", total=None)
+
+        def update(item, done, total):
+            bar.update(task, completed=done, total=total, description=item.path.name)
+
+        return job(update)
+
+
+@app.command()
+def simulate(
+    folder: Annotated[Path, typer.Argument(help="Where to write the five sample trials.")],
+    n_trials: Annotated[int, typer.Option("--trials", help="How many trials.")] = 5,
+) -> None:
+    """Write the simulated pendulum trials of the sample data (deterministic)."""
+    from .simulate import write_sample_data
+
+    try:
+        written = write_sample_data(folder, n_trials=n_trials)
+    except TcpeError as exc:
+        raise _fail(exc, 1) from None
+    for p in written:
+        typer.echo(str(p))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    app()
