@@ -6,11 +6,12 @@ No printing and no paths are chosen here; :mod:`tcpe_cli.output` writes what thi
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
 from .engine import ClusterResult, EngineSettings, iter_chunks
+from .engine.cluster import PER_TCPE_FIELDS
 from .engine.tcpe import triangle_indices
 from .errors import SelectionError, SettingsError
 from .selection import parse_axis, parse_selection
@@ -243,10 +244,8 @@ def analyse_trial(
     ):  # fmt: skip
         if on_chunk is not None:
             on_chunk(chunk)
-        if want_tcpes and not keep_tcpes:
-            for name in ("valid", "E_norm", "phi", "dphi_norm", "N_E", "N_dphi", "N_combined",
-                         "in_E", "in_dphi", "in_combined"):  # fmt: skip
-                setattr(chunk, name, None)
+        if want_tcpes and not keep_tcpes:  # keep only the per-frame results
+            chunk = replace(chunk, **{name: None for name in PER_TCPE_FIELDS})
         chunks.append(chunk)
     result = ClusterResult.concatenate(chunks)
     tcpe_labels = tcpe_names(trial, selection)

@@ -19,6 +19,7 @@ from .tcpe import tcpe_kinematics, triangle_indices
 __all__ = [
     "METHODS",
     "GROUPS",
+    "PER_TCPE_FIELDS",
     "EngineSettings",
     "ClusterResult",
     "analyse_cluster",
@@ -30,7 +31,8 @@ METHODS = ("true", "all", "combined", "E", "dphi", "HD", "RB")
 #: The TCPE groups whose rotations are averaged (sec. 2.3 and 3).
 GROUPS = ("all", "combined", "E", "dphi")
 
-_PER_TCPE = (
+#: The per-TCPE arrays of a ClusterResult, (n_frames, n_tcpes) each.
+PER_TCPE_FIELDS = (
     "valid", "E_norm", "phi", "dphi_norm", "N_E", "N_dphi", "N_combined",
     "in_E", "in_dphi", "in_combined",
 )  # fmt: skip

@@ -1,0 +1,182 @@
+"""Trial + settings -> results, the Parquet tables and the Table-1 report."""
+
+import json
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from tcpe_cli.engine import METHODS
+from tcpe_cli.errors import SelectionError, SettingsError
+from tcpe_cli.output.parquet import METADATA_KEY, TriangleTableWriter, frame_table, write_frames
+from tcpe_cli.output.report import pooled_report, report_markdown, table1, trial_errors
+from tcpe_cli.pipeline import Settings, analyse_trial, select
+from tcpe_cli.trial import Trial
+
+FRAME_COLUMNS = (
+    ["frame", "time_s"] + [f"phi_{m}" for m in METHODS]
+    + [f"q_{m}_{c}" for m in METHODS for c in "wxyz"]
+    + ["E_max_all", "E_max_combined", "E_HD", "dphi_max_all", "dphi_max_combined",
+       "n_tcpe", "n_E", "n_dphi", "n_combined", "deformable"]
+)  # fmt: skip
+
+
+def pendulum(n_frames=240, n_soft=6, seed=0, wobble=8.0):
+    """A rigid rod swinging about the lab X axis with markers 1-2 on the axis, 3-4 on the rod and
+    soft markers whose artefact grows with their distance from the rod's end."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n_frames) / 120.0
+    theta = 0.6 * np.sin(2 * np.pi * 0.8 * t)
+    rigid = np.array([[-80, 0, 0], [80, 0, 0], [0, 0, -200], [30, 0, -300.0]])
+    soft = np.array([0, 0, -420.0]) + rng.normal(size=(n_soft, 3)) * 40
+    c, s = np.cos(theta), np.sin(theta)
+    Q = np.zeros((n_frames, 3, 3))
+    Q[:, 0, 0] = 1
+    Q[:, 1, 1], Q[:, 1, 2], Q[:, 2, 1], Q[:, 2, 2] = c, -s, s, c
+    body = np.concatenate([rigid, soft])
+    lag = np.zeros((n_frames, len(body), 3))
+    reach = np.linalg.norm(soft - soft.mean(0), axis=1) / 40
+    lag[:, 4:, 1] = wobble * reach * np.cos(2 * np.pi * 0.8 * t)[:, None]
+    points = np.einsum("fij,fnj->fni", Q, body + lag) + rng.normal(size=(n_frames, len(body), 3)) * 0.1
+    labels = ["AX1", "AX2", "ROD1", "ROD2"] + [f"S{k}" for k in range(1, n_soft + 1)]
+    return Trial(labels, points, 120.0, first_frame=10), theta
+
+
+def test_defaults_follow_the_papers_layout():
+    trial, _ = pendulum()
+    sel = select(trial, Settings())
+    assert sel.reference == [0, 1, 2, 3] and sel.cluster == [4, 5, 6, 7, 8, 9]
+    assert sel.axis_markers == [0, 1] and np.allclose(sel.axis, [1, 0, 0], atol=1e-3)
+    assert sel.ref_index == 0 and sel.ref_frame == 10
+
+
+def test_reference_frame_defaults_to_first_complete_frame():
+    trial, _ = pendulum()
+    pts = trial.points.copy()
+    pts[:5, 6] = np.nan
+    sel = select(Trial(trial.labels, pts, 120.0, first_frame=10), Settings())
+    assert sel.ref_index == 5 and sel.ref_frame == 15
+    with pytest.raises(SettingsError, match="S3 missing"):
+        select(Trial(trial.labels, pts, 120.0, first_frame=10), Settings(ref_frame=12))
+    with pytest.raises(SettingsError, match="outside the trial"):
+        select(trial, Settings(ref_frame=1))
+
+
+def test_true_angle_and_estimates_follow_the_pendulum():
+    trial, theta = pendulum(wobble=2.0)
+    tr = analyse_trial(trial, Settings())
+    true = tr.result.angles["true"]
+    assert np.allclose(true, np.degrees(theta - theta[0]), atol=0.2)
+    for m in ("all", "combined", "E", "dphi", "HD", "RB"):
+        assert np.nanmax(np.abs(tr.result.angles[m] - true)) < 5
+
+
+def test_usage_errors():
+    trial, _ = pendulum()
+    with pytest.raises(SelectionError, match="at least 3 markers"):
+        select(trial, Settings(cluster="S1,S2"))
+    with pytest.raises(SelectionError, match="share AX1"):
+        select(trial, Settings(cluster="AX1,S1,S2"))
+    pts = trial.points.copy()
+    pts[:, 1] = pts[:, 0]
+    with pytest.raises(SettingsError, match="coincide"):
+        select(Trial(trial.labels, pts, 120.0), Settings())
+    pts = trial.points.copy()
+    pts[:, 4:7] = np.linspace(0, 1, 3)[:, None] * [10.0, 20.0, 30.0]
+    with pytest.raises(SettingsError, match="collinear"):
+        select(Trial(trial.labels, pts, 120.0), Settings(cluster="S1,S2,S3"))
+    pts = trial.points.copy()
+    pts[:, 5] = np.nan
+    with pytest.raises(SettingsError, match="no frame has every selected marker"):
+        select(Trial(trial.labels, pts, 120.0), Settings())
+    with pytest.raises(SettingsError, match="threshold"):
+        Settings(threshold=2)
+
+
+def test_streamed_chunks_equal_the_kept_result():
+    trial, _ = pendulum(n_frames=500)
+    seen = []
+    tr = analyse_trial(trial, Settings(), on_chunk=seen.append)
+    kept = analyse_trial(trial, Settings(), keep_tcpes=True)
+    assert tr.result.phi is None
+    phi = np.concatenate([c.phi for c in seen])
+    np.testing.assert_array_equal(phi, kept.result.phi)
+    np.testing.assert_array_equal(tr.result.angles["combined"], kept.result.angles["combined"])
+
+
+def test_frame_table_columns_and_metadata(tmp_path):
+    trial, _ = pendulum()
+    tr = analyse_trial(trial, Settings())
+    path = tmp_path / "t.tcpe.parquet"
+    write_frames(tr, path, {"threshold": 0.1})
+    table = pq.read_table(path)
+    assert table.column_names == FRAME_COLUMNS
+    assert json.loads(table.schema.metadata[METADATA_KEY]) == {"threshold": 0.1}
+    df = table.to_pandas()
+    assert df["frame"].iloc[0] == 10 and df["time_s"].iloc[1] == pytest.approx(1 / 120)
+    assert (df["n_tcpe"] == 20).all()
+    q = df[[f"q_combined_{c}" for c in "wxyz"]].to_numpy()
+    assert np.allclose(np.linalg.norm(q, axis=1), 1) and (q[:, 0] >= 0).all()
+
+
+def test_no_reference_keeps_the_schema():
+    trial, _ = pendulum()
+    tr = analyse_trial(trial, Settings(reference=None, axis="x"))
+    table = frame_table(tr)
+    assert table.column_names == FRAME_COLUMNS
+    assert np.isnan(table.column("phi_true").to_numpy()).all()
+    report = table1([trial_errors(tr, "t")], "t")
+    assert "no error can be computed" in report["no_reference"]
+    assert "angle_min" in report["methods"]["combined"]
+    assert "no error can be computed" in report_markdown(report)
+
+
+def test_triangle_table_streams_one_row_per_frame_and_tcpe(tmp_path):
+    trial, _ = pendulum(n_frames=300)
+    path = tmp_path / "t.tcpe-triangles.parquet"
+    with TriangleTableWriter(path, trial.first_frame, {"k": 1}) as w:
+        w.set_labels([f"T{k}" for k in range(20)])
+        tr = analyse_trial(trial, Settings(), on_chunk=w.write)
+    df = pq.read_table(path).to_pandas()
+    assert list(df.columns) == ["frame", "tcpe", "phi", "E_norm", "dphi_norm", "N_E", "N_dphi",
+                                "N_combined", "in_E", "in_dphi", "in_combined"]  # fmt: skip
+    assert len(df) == 300 * 20
+    assert df["frame"].iloc[0] == 10 and df["tcpe"].iloc[21] == "T1"
+    sizes = df.groupby("frame")["in_combined"].sum().to_numpy()
+    np.testing.assert_array_equal(sizes, tr.result.group_size["combined"])
+
+
+def test_failed_write_leaves_no_partial_file_and_keeps_the_old_one(tmp_path):
+    trial, _ = pendulum(n_frames=300)
+    path = tmp_path / "t.tcpe-triangles.parquet"
+    path.write_bytes(b"earlier output")
+
+    def explode(chunk):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        with TriangleTableWriter(path, trial.first_frame) as w:
+            w.set_labels([f"T{k}" for k in range(20)])
+            analyse_trial(trial, Settings(), on_chunk=lambda c: (w.write(c), explode(c)))
+    assert path.read_bytes() == b"earlier output"
+    assert [p.name for p in tmp_path.iterdir()] == [path.name]
+
+
+def test_table1_numbers_by_hand():
+    trial, _ = pendulum()
+    tr = analyse_trial(trial, Settings(deformable_strain=0.0))
+    te = trial_errors(tr, "t")
+    report = table1([te], "t")
+    r = tr.result
+    e = r.angles["combined"] - r.angles["true"]
+    assert report["methods"]["combined"]["rmse"] == pytest.approx(np.sqrt(np.mean(e**2)))
+    assert report["methods"]["combined"]["error_max"] == pytest.approx(e.max())
+    base = report["methods"]["all"]["rmse"]
+    assert report["methods"]["RB"]["improvement_pct"] == pytest.approx(
+        100 * (base - report["methods"]["RB"]["rmse"]) / base)
+    assert report["frames_compared"] == trial.n_frames
+    pooled = pooled_report([te, te])
+    assert pooled["frames"] == 2 * trial.n_frames
+    assert pooled["methods"]["combined"]["rmse"] == pytest.approx(
+        report["methods"]["combined"]["rmse"])
+    assert [t["trial"] for t in pooled["trials"]] == ["t", "t"]
