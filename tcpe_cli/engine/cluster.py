@@ -261,11 +261,15 @@ def _analyse_chunk(
     q_avg = np.full((n, len(GROUPS), 4), np.nan)
     if enough.any():
         q_safe = np.where(valid[enough][..., None], kin["q"][enough], _IDENTITY_Q)
-        q_members = np.broadcast_to(q_safe[:, None], members[enough].shape + (4,))
-        q_avg[enough], ok = karcher_mean_quat(
-            q_members, members[enough], tol=settings.tol, max_iter=settings.max_iter
-        )
-        converged[enough] = ok.all(-1)
+        rows = np.flatnonzero(enough)[:, None]
+        # 'all' apart from the filtered groups, whose few members the mean packs together
+        for cols in (np.arange(1), np.arange(1, len(GROUPS))):
+            m = members[enough][:, cols]
+            q_members = np.broadcast_to(q_safe[:, None], m.shape + (4,))
+            q_avg[rows, cols], ok = karcher_mean_quat(
+                q_members, m, tol=settings.tol, max_iter=settings.max_iter
+            )
+            converged[enough] &= ok.all(-1)
     for k, g in enumerate(GROUPS):
         quaternions[g] = q_avg[:, k]
     # sec. 2.4: the least-squares fits of the whole cluster (eqs. 22-23)

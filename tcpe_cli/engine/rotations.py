@@ -74,17 +74,29 @@ def _horn_matrix(M: np.ndarray) -> np.ndarray:
 
 
 def quat_from_matrix(R: np.ndarray) -> np.ndarray:
-    """Unit quaternions (w >= 0) of rotation matrices: (..., 3, 3) -> (..., 4).
+    """Unit quaternions (w >= 0) of rotation matrices: (..., 3, 3) -> (..., 4). NaN stays NaN.
 
-    For a rotation, K(R) + I = 4 q q^T (see ``_horn_matrix``); its column with the largest
-    diagonal entry is the best-conditioned multiple of q (Shepperd's method).
+    Shepperd's method: for a rotation, K(R) + I = 4 q q^T (see ``_horn_matrix``); its column with
+    the largest diagonal entry is the best-conditioned multiple of q.
     """
-    Q = _horn_matrix(R)
-    Q[..., [0, 1, 2, 3], [0, 1, 2, 3]] += 1.0
-    diag = np.diagonal(Q, axis1=-2, axis2=-1)
-    k = np.argmax(diag, axis=-1)
-    col = np.take_along_axis(Q, k[..., None, None], axis=-1)[..., 0]
-    return quat_canonical(col)
+    r = [[R[..., i, j] for j in range(3)] for i in range(3)]
+    diag = np.stack([
+        1 + r[0][0] + r[1][1] + r[2][2],
+        1 + r[0][0] - r[1][1] - r[2][2],
+        1 - r[0][0] + r[1][1] - r[2][2],
+        1 - r[0][0] - r[1][1] + r[2][2],
+    ])  # fmt: skip
+    a, b, c = r[2][1] - r[1][2], r[0][2] - r[2][0], r[1][0] - r[0][1]  # 4 w (x, y, z)
+    d, e, f = r[0][1] + r[1][0], r[0][2] + r[2][0], r[1][2] + r[2][1]  # 4 (xy, xz, yz)
+    columns = np.stack([
+        np.stack([diag[0], a, b, c]),
+        np.stack([a, diag[1], d, e]),
+        np.stack([b, d, diag[2], f]),
+        np.stack([c, e, f, diag[3]]),
+    ])  # (column, component, ...)
+    k = np.argmax(np.nan_to_num(diag, nan=0.0), axis=0)
+    col = np.take_along_axis(columns, k[None, None], axis=0)[0]
+    return quat_canonical(np.moveaxis(col, 0, -1))
 
 
 def nearest_rotation_quat(M: np.ndarray) -> np.ndarray:
@@ -245,41 +257,49 @@ def karcher_mean_quat(
     S = np.swapaxes(q * weights[..., None], -1, -2) @ q
     q_avg = _top_eigenvector(4 * S - np.eye(4))
     converged = np.zeros(q_avg.shape[0], dtype=bool)
-    active = np.arange(q_avg.shape[0])  # the sets still iterating, packed into q_a, w_a, avg_a
-    q_a, w_a, avg_a = q, weights, q_avg.copy()
+    # iterate component first, (4, sets, members), on the sets still active
+    active = np.arange(q_avg.shape[0])
+    members = np.ascontiguousarray(np.moveaxis(q, -1, 0))
+    avg = np.ascontiguousarray(q_avg.T)
+    w = weights
     for _ in range(max_iter):
-        rel = q_a @ _conjugate_left_matrix(avg_a)  # R_avg^T R_i, as quaternions
-        step = _weighted_log_sum(rel, w_a)  # eq. 19 gradient: the mean of the logs
-        avg_a = quat_canonical(quat_multiply(avg_a, quat_exp(step)))
-        done = np.einsum("aj,aj->a", step, step) < tol * tol
+        step = _mean_log_of_relative(avg, members, w)  # eq. 19 gradient: the mean of the logs
+        avg = _compose_with_exp(avg, step)
+        done = (step * step).sum(0) < tol * tol
         if done.any():
-            q_avg[active[done]] = avg_a[done]
+            q_avg[active[done]] = avg[:, done].T
             converged[active[done]] = True
             keep = ~done
-            active, q_a, w_a, avg_a = active[keep], q_a[keep], w_a[keep], avg_a[keep]
+            active, members, avg, w = active[keep], members[:, keep], avg[:, keep], w[keep]
         if active.size == 0:
             break
-    q_avg[active] = avg_a
+    q_avg[active] = avg.T
     return q_avg.reshape(batch + (4,)), converged.reshape(batch)
 
 
-def _conjugate_left_matrix(p: np.ndarray) -> np.ndarray:
-    """(..., 4, 4) matrices L with q @ L = conj(p) q for row quaternions q."""
-    w, x, y, z = np.moveaxis(p, -1, 0)
-    rows = [[w, x, y, z], [-x, w, z, -y], [-y, -z, w, x], [-z, y, -x, w]]  # conj(p) q = rows @ q
-    return np.swapaxes(np.stack([np.stack(r, -1) for r in rows], -2), -1, -2)
+def _mean_log_of_relative(avg: np.ndarray, q: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """sum_n weights_n log(conj(avg) q_n), component first: (4, a), (4, a, n), (a, n) -> (3, a).
 
-
-def _weighted_log_sum(rel: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """sum_n weights_n log(rel_n) as rotation vectors: (a, n, 4), (a, n) -> (a, 3)."""
-    w = rel[..., 0]
-    v = rel[..., 1:]
-    s = np.sqrt((v * v).sum(-1))
-    aw = np.abs(w)
+    conj(avg) q_n is the quaternion of R_avg^T R_n; its log is a rotation vector (``quat_log``).
+    """
+    pw, px, py, pz = (c[:, None] for c in avg)
+    qw, qx, qy, qz = q
+    rw = pw * qw + px * qx + py * qy + pz * qz  # conj(p) q, Hamilton product
+    rx = pw * qx - px * qw - py * qz + pz * qy
+    ry = pw * qy + px * qz - py * qw - pz * qx
+    rz = pw * qz - px * qy + py * qx - pz * qw
+    s = np.sqrt(rx * rx + ry * ry + rz * rz)
+    aw = np.abs(rw)
     with np.errstate(divide="ignore", invalid="ignore"):
         factor = np.where(s > 0, 2.0 * np.arctan2(s, aw) / s, 2.0 / aw)
-    factor = np.where(w < 0, -factor, factor) * weights
-    return (factor[:, None, :] @ v)[:, 0]
+    factor *= np.where(rw < 0, -weights, weights)
+    return np.stack([(factor * rx).sum(-1), (factor * ry).sum(-1), (factor * rz).sum(-1)])
+
+
+def _compose_with_exp(avg: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """avg exp(step), w >= 0, component first: (4, a), (3, a) -> (4, a)."""
+    q = quat_multiply(avg.T, quat_exp(step.T))
+    return np.ascontiguousarray(quat_canonical(q).T)
 
 
 def karcher_mean(

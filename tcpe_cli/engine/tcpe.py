@@ -64,25 +64,37 @@ def deformation_gradients(x_tri: np.ndarray, X_tri: np.ndarray) -> np.ndarray:
     )
 
 
-def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.einsum("...i,...i->...", a, b)
+def _dot(a, b):
+    """a . b of component-first vectors: sequences of 3 arrays."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-def _plane_frames(x_tri: np.ndarray, tol: float = DEGENERATE_TOL) -> dict[str, np.ndarray]:
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _plane_frames(x_tri: np.ndarray, tol: float = DEGENERATE_TOL) -> dict:
     """Orthonormal frame (e1, e2, e3) of each triangle's plane, e1 along d1 and e3 = d_3 of eq. 5,
-    the triangle's coordinates in it (d1 -> (l1, 0), d2 -> (c2, h2)) and its validity."""
-    d1, d2, n = directors(x_tri)
+    the triangle's coordinates in it (d1 -> (l1, 0), d2 -> (c2, h2)) and its validity.
+
+    Vectors are returned component first (three arrays of the batch shape): every operation then
+    runs on contiguous arrays, which is what makes this fast.
+    """
+    p = np.moveaxis(x_tri, (-2, -1), (0, 1))  # (vertex, coordinate, ...)
+    d1 = tuple(p[1, k] - p[0, k] for k in range(3))  # eq. 5
+    d2 = tuple(p[2, k] - p[0, k] for k in range(3))
+    n = _cross(d1, d2)
     l1 = np.sqrt(_dot(d1, d1))
     area2 = np.sqrt(_dot(n, n))  # d^{1/2} of eq. 5
-    edges = l1 * l1 + _dot(d2, d2) + _dot(d2 - d1, d2 - d1)
+    d21 = tuple(b - a for a, b in zip(d1, d2))
+    edges = l1 * l1 + _dot(d2, d2) + _dot(d21, d21)
     valid = area2 >= tol * edges  # False for NaN too
     with np.errstate(divide="ignore", invalid="ignore"):
-        e1 = d1 / l1[..., None]
-        e3 = n / area2[..., None]
-        e2 = np.cross(e3, e1)
+        e1 = tuple(c / l1 for c in d1)
+        e3 = tuple(c / area2 for c in n)
         return {
-            "e1": e1, "e2": e2, "e3": e3, "l1": l1, "c2": _dot(d2, e1), "h2": area2 / l1,
-            "valid": valid,
+            "e1": e1, "e2": _cross(e3, e1), "e3": e3, "l1": l1, "c2": _dot(d2, e1),
+            "h2": area2 / l1, "valid": valid,
         }  # fmt: skip
 
 
@@ -114,7 +126,7 @@ def tcpe_kinematics(x_tri: np.ndarray, X_tri: np.ndarray) -> dict[str, np.ndarra
     ||E|| = ||(f^T f - I) / 2|| (eqs. 9, 14). Both equal the 3x3 polar decomposition of eq. 8-10.
     """
     cur = _plane_frames(x_tri)
-    ref = _plane_frames(X_tri)
+    ref = _plane_frames(X_tri)  # once per triangle when X_tri has no frames axis
     valid = cur["valid"] & ref["valid"]
     with np.errstate(divide="ignore", invalid="ignore"):
         # f = P Q^-1 with P, Q the upper-triangular coordinate matrices of the two triangles
@@ -122,14 +134,19 @@ def tcpe_kinematics(x_tri: np.ndarray, X_tri: np.ndarray) -> dict[str, np.ndarra
         f22 = cur["h2"] / ref["h2"]
         f12 = (cur["c2"] - f11 * ref["c2"]) / ref["h2"]
         theta = np.arctan2(-f12, f11 + f22)
-        c, s = np.cos(theta)[..., None], np.sin(theta)[..., None]
-        # R = e1 (x) (c E1 - s E2) + e2 (x) (s E1 + c E2) + e3 (x) E3
-        rows = np.stack(
-            np.broadcast_arrays(c * ref["e1"] - s * ref["e2"], s * ref["e1"] + c * ref["e2"], ref["e3"]),
-            axis=-2,
+        c, s = np.cos(theta), np.sin(theta)
+        # R = e1 (x) g1 + e2 (x) g2 + e3 (x) E3, g1 = c E1 - s E2, g2 = s E1 + c E2
+        E1, E2, E3 = ref["e1"], ref["e2"], ref["e3"]
+        g = (
+            tuple(c * E1[k] - s * E2[k] for k in range(3)),
+            tuple(s * E1[k] + c * E2[k] for k in range(3)),
+            E3,
         )
-        cols = np.stack([cur["e1"], cur["e2"], cur["e3"]], axis=-1)
-        R = cols @ rows
+        e = (cur["e1"], cur["e2"], cur["e3"])
+        R = np.empty(valid.shape + (3, 3))
+        for i in range(3):
+            for j in range(3):
+                R[..., i, j] = e[0][i] * g[0][j] + e[1][i] * g[1][j] + e[2][i] * g[2][j]
         # E = (f^T f - I) / 2 in the reference plane frame (eq. 9); the normal direction is 0
         E11 = (f11 * f11 - 1) / 2
         E12 = f11 * f12 / 2
@@ -137,6 +154,5 @@ def tcpe_kinematics(x_tri: np.ndarray, X_tri: np.ndarray) -> dict[str, np.ndarra
         E_norm = np.sqrt(E11 * E11 + 2 * E12 * E12 + E22 * E22)  # eq. 14
     R[~valid] = np.nan
     E_norm[~valid] = np.nan
-    q = np.full(valid.shape + (4,), np.nan)
-    q[valid] = quat_from_matrix(R[valid])
+    q = quat_from_matrix(R)  # NaN where not valid
     return {"R": R, "q": q, "E_norm": E_norm, "valid": valid}
