@@ -14,10 +14,10 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/tcpe batch sample_data --out demo_out --reference markers1-4 --axis markers1-2
+	$(BIN)/tcpe batch sample_data --out demo_out --plots
 
 reproduce: $(STAMP)
-	$(BIN)/python -m tcpe_cli.reproduce sample_data --out reproduce_out
+	$(BIN)/tcpe batch sample_data --out reproduce_out --compare-paper
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

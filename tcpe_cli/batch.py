@@ -8,6 +8,7 @@ the small TrialErrors the pooled report is made from.
 from __future__ import annotations
 
 import hashlib
+import multiprocessing
 import os
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -191,8 +192,21 @@ def _plan(trials: list[tuple[Path, Path]], out: Path | None) -> list[BatchItem]:
     return items
 
 
-def _work(path: Path, out_dir: Path, settings: Settings, options: RunOptions) -> TrialErrors:
-    return process_file(path, out_dir, settings, options)[0]
+def _work(path: Path, out_dir: Path, settings: Settings, options: RunOptions
+          ) -> tuple[TrialErrors | None, str | None]:  # fmt: skip
+    """A batch task: the file's errors, or the file's error message; never raises for a bad
+    file, so that a task that raises means the worker itself failed."""
+    try:
+        return process_file(path, out_dir, settings, options)[0], None
+    except TcpeError as exc:
+        return None, str(exc)
+    except Exception as exc:  # a bug must not stop the batch: it is this file's error
+        return None, f"unexpected {type(exc).__name__}: {exc}"
+
+
+def _mp_context():
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
 
 
 def run_batch(
@@ -203,8 +217,9 @@ def run_batch(
     jobs: int | None = None,
     options: RunOptions = RunOptions(),
     progress: Callable[[BatchItem, int, int], None] | None = None,
+    scheduler: str | None = None,
 ) -> BatchResult:
-    """Process many trials in parallel processes, then write the pooled report.
+    """Process many trials in parallel, then write the pooled report.
 
     Parameters
     ----------
@@ -213,46 +228,56 @@ def run_batch(
     out : the output folder; each trial's folder relative to the path it was found under is
         mirrored inside it. None writes beside each file and the pooled report in the current
         folder.
-    jobs : worker processes (default: all cores); 1 runs in this process.
+    jobs : local worker processes (default: all cores); 1 runs in this process.
     options : RunOptions.
     progress : called after each file with (item, done, total).
+    scheduler : address of a running Dask distributed scheduler ('tcp://host:8786'); the tasks
+        then run on its workers instead of local processes (needs ``tcpe-cli[dask]``; the workers
+        must see the same file paths).
 
     Returns
     -------
     BatchResult; a file that fails is recorded with its error and skipped.
     """
+    paths = list(paths)
     trials = find_trials(paths)
+    if not trials:
+        raise InputFileError("no .c3d or .csv trial found", ", ".join(map(str, paths)))
     out_path = Path(out) if out is not None else None
     items = _plan(trials, out_path)
     total = len(items)
     jobs = jobs or os.cpu_count() or 1
     done = 0
 
-    def finish(item: BatchItem, outcome: Callable[[], TrialErrors]) -> None:
+    def finish(item: BatchItem, outcome: tuple[TrialErrors | None, str | None]) -> None:
         nonlocal done
-        try:
-            item.errors = outcome()
-        except TcpeError as exc:
-            item.error = str(exc)
-        except Exception as exc:  # a worker's unexpected failure is that file's error
-            item.error = f"{type(exc).__name__}: {exc}"
+        item.errors, item.error = outcome
         done += 1
         if progress is not None:
             progress(item, done, total)
 
-    if jobs == 1 or total <= 1:
+    args = (settings, options)
+    if scheduler is not None:
+        from .distributed import run_on_dask  # dask only when asked for
+
+        run_on_dask(scheduler, [(i, (i.path, i.out_dir) + args) for i in items], _work, finish)
+    elif jobs == 1 or total <= 1:
         for item in items:
-            finish(item, lambda item=item: _work(item.path, item.out_dir, settings, options))
+            finish(item, _work(item.path, item.out_dir, *args))
     else:
-        with ProcessPoolExecutor(max_workers=min(jobs, total)) as pool:
+        with ProcessPoolExecutor(max_workers=min(jobs, total), mp_context=_mp_context()) as pool:
             futures: dict[Future, BatchItem] = {
-                pool.submit(_work, i.path, i.out_dir, settings, options): i for i in items
+                pool.submit(_work, i.path, i.out_dir, *args): i for i in items
             }
             pending = set(futures)
             while pending:
                 ready, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in ready:
-                    finish(futures[fut], fut.result)
+                    try:
+                        outcome = fut.result()
+                    except Exception as exc:  # the worker process died (BrokenProcessPool)
+                        outcome = (None, f"the worker process failed: {exc}")
+                    finish(futures[fut], outcome)
     result = BatchResult(items)
     ok = [i.errors for i in items if i.errors is not None]
     failures = [(str(i.path), i.error) for i in items if i.error is not None]

@@ -134,6 +134,8 @@ def _print_report(report: dict) -> None:
 
     if "no_reference" in report:
         typer.echo(f"{report['trial']}: {report['frames']} frames; {report['no_reference']}")
+    elif "no_trial" in report:
+        typer.echo(f"{report['trial']}: {report['no_trial']}")
     else:
         typer.echo(f"{report['trial']}: {report['frames_compared']} of {report['frames']} frames "
                    f"compared, {report['deformable_frames']} deformable")  # fmt: skip
@@ -155,6 +157,7 @@ def batch(
     plots: Annotated[bool, typer.Option("--plots/--no-plots", help="Write figures and HTML reports.")] = False,
     parse_timeout: TimeoutOpt = 60.0,
     compare_paper: Annotated[bool, typer.Option("--compare-paper", help="Print the paper's Table 1 beside the pooled one.")] = False,
+    scheduler: Annotated[Optional[str], typer.Option("--scheduler", help="Run on an existing Dask cluster: its scheduler's address (tcp://host:8786).")] = None,
 ) -> None:
     """Analyse many trials in parallel with the same settings; write a pooled report."""
     from .batch import RunOptions, run_batch
@@ -169,15 +172,14 @@ def batch(
     try:
         result = _with_progress(
             lambda progress: run_batch(paths, settings, out=out, jobs=jobs,
-                                       options=RunOptions(plots, parse_timeout), progress=progress)
+                                       options=RunOptions(plots, parse_timeout), progress=progress,
+                                       scheduler=scheduler)
         )  # fmt: skip
     except (InputFileError, SettingsError, OutputError) as exc:
         raise _fail(exc, 2 if isinstance(exc, SettingsError) else 1) from None
-    if not result.items:
-        raise _fail(InputFileError("no .c3d or .csv trial found", ", ".join(map(str, paths))), 1)
     report = result.report
     _print_report(report)
-    if compare_paper and "no_reference" not in report:
+    if compare_paper and "no_reference" not in report and "no_trial" not in report:
         from .output.report import paper_comparison_markdown
 
         typer.echo("")

@@ -229,9 +229,6 @@ def analyse_cluster(
     return ClusterResult.concatenate(chunks)
 
 
-_IDENTITY_Q = np.array([1.0, 0.0, 0.0, 0.0])
-
-
 def _analyse_chunk(
     x, X, a3, triangles, y, Y, settings: EngineSettings, keep_tcpes: bool, start: int
 ) -> ClusterResult:
@@ -260,7 +257,7 @@ def _analyse_chunk(
     members = np.stack([in_group[g] for g in GROUPS], axis=1)  # (n, groups, tcpes)
     q_avg = np.full((n, len(GROUPS), 4), np.nan)
     if enough.any():
-        q_safe = np.where(valid[enough][..., None], kin["q"][enough], _IDENTITY_Q)
+        q_safe = kin["q"][enough]
         rows = np.flatnonzero(enough)[:, None]
         # 'all' apart from the filtered groups, whose few members the mean packs together
         for cols in (np.arange(1), np.arange(1, len(GROUPS))):

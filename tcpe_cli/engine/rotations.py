@@ -218,6 +218,9 @@ def quat_exp(r: np.ndarray) -> np.ndarray:
     return np.concatenate([np.cos(theta / 2)[..., None], r * half_sinc[..., None]], axis=-1)
 
 
+_IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
+
+
 def karcher_mean_quat(
     q: np.ndarray, mask: np.ndarray, *, tol: float = 1e-12, max_iter: int = 100
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -245,6 +248,7 @@ def karcher_mean_quat(
     batch, n = mask.shape[:-1], mask.shape[-1]
     mask = mask.reshape(-1, n)
     q = np.broadcast_to(q, batch + (n, 4)).reshape(-1, n, 4)
+    q = np.where(mask[..., None], q, _IDENTITY)  # what is outside a set takes no part, NaN or not
     size = mask.sum(-1)
     k = max(int(size.max(initial=0)), 1)
     if k < n:  # pack the members of each set into its first k slots

@@ -154,7 +154,9 @@ def table1(te: list[TrialErrors], name: str) -> dict:
         },  # fmt: skip
     }
     methods = report["methods"]
-    if has_reference:
+    if not te:
+        report["no_trial"] = "no trial could be processed"
+    elif has_reference:
         for m in TABLE_METHODS:
             e = np.concatenate([t.errors[m] for t in te])
             methods[m] = {
@@ -207,6 +209,8 @@ def _with_pct(value: float, pct: float, method: str) -> str:
 def table_markdown(report: dict) -> str:
     """Table 1 alone, as a Markdown table."""
     methods = report["methods"]
+    if "no_trial" in report:
+        return report["no_trial"] + "."
     if "no_reference" in report:
         lines = ["| method | angle range [deg] |", "|---|---|"]
         lines += [f"| {m} | {_range(methods[m]['angle_min'], methods[m]['angle_max'])} |"
@@ -232,7 +236,7 @@ def report_markdown(report: dict) -> str:
     out = [f"# TCPE report: {report['trial']}", ""]
     if "no_reference" in report:
         out += [report["no_reference"] + ".", ""]
-    else:
+    elif "no_trial" not in report:
         out += [
             f"{report['frames_compared']} of {report['frames']} frames compared "
             f"(frames where the true angle and every method have an estimate); "
