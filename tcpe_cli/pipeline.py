@@ -250,6 +250,9 @@ def analyse_trial(
     result = ClusterResult.concatenate(chunks)
     tcpe_labels = tcpe_names(trial, selection)
     notes = list(trial.warnings) + _share_warnings(result)
+    if trial.n_frames == 1:
+        notes.append("the trial has a single frame, which is its own reference frame: "
+                     "every rotation is the identity")  # fmt: skip
     return TrialResult(trial, settings, selection, result, tcpe_labels, notes)
 
 

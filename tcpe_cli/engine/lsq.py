@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rotations import matrix_from_quat, nearest_rotation_quat
+from .rotations import _det3, matrix_from_quat, nearest_rotation_quat
 
 __all__ = [
     "COPLANAR_TOL",
@@ -54,11 +54,6 @@ def centred_moments(points: np.ndarray, reference: np.ndarray):
     return A, B, n_visible
 
 
-def _det3(m: np.ndarray) -> np.ndarray:
-    """Determinants of (..., 3, 3) matrices (the rule of Sarrus; LAPACK per matrix is slower)."""
-    return (m[..., 0, :] * np.cross(m[..., 1, :], m[..., 2, :])).sum(-1)
-
-
 def symmetric_eigvals3(B: np.ndarray) -> np.ndarray:
     """Eigenvalues of symmetric (..., 3, 3) matrices, largest first, in closed form: (..., 3).
 
@@ -88,6 +83,13 @@ def _inverse3(B: np.ndarray) -> np.ndarray:
     return np.swapaxes(adj_t, -1, -2) / det[..., None, None]
 
 
+def _rank2(A: np.ndarray) -> np.ndarray:
+    """True where A's second singular value exceeds COLLINEAR_TOL times its first: the nearest
+    rotation to A is then unique (the present markers are not collinear)."""
+    eig = symmetric_eigvals3(np.swapaxes(A, -1, -2) @ A)
+    return eig[..., 1] > COLLINEAR_TOL**2 * eig[..., 0]
+
+
 def homogeneous_deformation(points: np.ndarray, reference: np.ndarray) -> dict[str, np.ndarray]:
     """Homogeneous-deformation fit, eq. 22, with its rotation (eq. 8-10) and strain norm (eq. 14).
 
@@ -100,7 +102,8 @@ def homogeneous_deformation(points: np.ndarray, reference: np.ndarray) -> dict[s
     -------
     dict with ``F`` (n_frames, 3, 3) F-bar, ``R`` (n_frames, 3, 3) R-bar, ``q`` (n_frames, 4),
     ``E_norm`` (n_frames,) ||E||_HD and ``valid`` (n_frames,) bool: at least 4 visible markers
-    that are not coplanar. The others are NaN where not valid.
+    that are not coplanar in the reference nor collinear in the frame. The others are NaN where
+    not valid.
 
     Notes
     -----
@@ -109,7 +112,7 @@ def homogeneous_deformation(points: np.ndarray, reference: np.ndarray) -> dict[s
     """
     A, B, n_visible = centred_moments(points, reference)
     eig = symmetric_eigvals3(B)
-    valid = (n_visible >= 4) & (eig[..., 2] > COPLANAR_TOL * eig[..., 0])
+    valid = (n_visible >= 4) & (eig[..., 2] > COPLANAR_TOL * eig[..., 0]) & _rank2(A)
     B_safe = np.where(valid[:, None, None], B, np.eye(3))
     F = A @ _inverse3(B_safe)  # eq. 22
     C = np.swapaxes(F, -1, -2) @ F
@@ -137,11 +140,12 @@ def rigid_body(points: np.ndarray, reference: np.ndarray) -> dict[str, np.ndarra
     Returns
     -------
     dict with ``R`` (n_frames, 3, 3), ``q`` (n_frames, 4) and ``valid`` (n_frames,) bool: at
-    least 3 visible markers that are not collinear. R and q are NaN where not valid.
+    least 3 visible markers that are collinear neither in the reference nor in the frame (the
+    rotation is then unique). R and q are NaN where not valid.
     """
     A, B, n_visible = centred_moments(points, reference)
     eig = symmetric_eigvals3(B)  # squared singular values of the centred reference
-    valid = (n_visible >= 3) & (eig[..., 1] > COLLINEAR_TOL**2 * eig[..., 0])
+    valid = (n_visible >= 3) & (eig[..., 1] > COLLINEAR_TOL**2 * eig[..., 0]) & _rank2(A)
     q = nearest_rotation_quat(np.where(valid[:, None, None], A, np.eye(3)))  # eq. 23
     return {
         "R": np.where(valid[:, None, None], matrix_from_quat(q), np.nan),

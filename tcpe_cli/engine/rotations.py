@@ -105,7 +105,21 @@ def nearest_rotation_quat(M: np.ndarray) -> np.ndarray:
     This is U diag(1, 1, det(U V^T)) V^T of the SVD M = U S V^T (eq. 23's R-hat), and the polar
     rotation of M when det M > 0 (eq. 8): the top eigenvector of the Horn matrix K(M).
     """
-    return _top_eigenvector(_horn_matrix(M))
+    q = _top_eigenvector(_horn_matrix(M))
+    # where det M <= 0 the two largest eigenvalues of K are 2 (s2 - s3) apart and may nearly
+    # coincide, which the closed form resolves poorly: those (rare) matrices take the SVD
+    mirrored = np.flatnonzero(~(_det3(M) > 0).reshape(-1))
+    if mirrored.size:
+        Mf = M.reshape(-1, 3, 3)[mirrored]
+        U, _, Vt = np.linalg.svd(Mf)
+        U[..., :, 2] *= np.sign(_det3(U @ Vt))[..., None]
+        q.reshape(-1, 4)[mirrored] = quat_from_matrix(U @ Vt)
+    return q
+
+
+def _det3(m: np.ndarray) -> np.ndarray:
+    """Determinants of (..., 3, 3) matrices (the rule of Sarrus; LAPACK per matrix is slower)."""
+    return (m[..., 0, :] * np.cross(m[..., 1, :], m[..., 2, :])).sum(-1)
 
 
 def _top_eigenvector(K: np.ndarray, *, max_iter: int = 60) -> np.ndarray:

@@ -266,6 +266,8 @@ def report_markdown(report: dict) -> str:
         out += ["## Frames without an estimate", ""]
         out += [f"- {v} of {report['frames']} frames {words[k]}" for k, v in missing.items()]
         out += [""]
+    if report.get("warnings"):
+        out += ["## Notes", ""] + [f"- {w}" for w in report["warnings"]] + [""]
     if report.get("trials"):
         out += ["## Trials", ""]
         if "no_reference" in report:
