@@ -74,7 +74,8 @@ class ClusterResult:
     """Estimates for a block of frames (a chunk) or a whole trial.
 
     Per frame (first axis n_frames; angles in degrees):
-    ``rotations[m]`` (n_frames, 3, 3), ``quaternions[m]`` (n_frames, 4) with w >= 0 and
+    ``quaternions[m]`` (n_frames, 4) with w >= 0 (``rotations[m]``, (n_frames, 3, 3), the same
+    as matrices, made on demand) and
     ``angles[m]`` (n_frames,) phi(a3) for every method m of METHODS ('true' only with reference
     markers); NaN where the method has no estimate. ``E_HD`` ||E|| of the homogeneous fit;
     ``n_valid`` valid TCPEs; ``group_size[g]`` TCPEs in group g; ``E_max[g]`` and ``dphi_max[g]``
@@ -89,7 +90,6 @@ class ClusterResult:
     start: int
     stop: int
     triangles: np.ndarray
-    rotations: dict[str, np.ndarray]
     quaternions: dict[str, np.ndarray]
     angles: dict[str, np.ndarray]
     E_HD: np.ndarray
@@ -113,6 +113,11 @@ class ClusterResult:
     @property
     def n_frames(self) -> int:
         return self.stop - self.start
+
+    @property
+    def rotations(self) -> dict[str, np.ndarray]:
+        """Every estimate as (n_frames, 3, 3) rotation matrices (NaN where none)."""
+        return {m: matrix_from_quat(q) for m, q in self.quaternions.items()}
 
     @classmethod
     def concatenate(cls, chunks: list[ClusterResult]) -> ClusterResult:
@@ -275,8 +280,8 @@ def _analyse_chunk(
     quaternions["RB"] = rigid_body(x, X)["q"]
     if y is not None:
         quaternions = {"true": rigid_body(y, Y)["q"], **quaternions}
-    rotations = {m: matrix_from_quat(q) for m, q in quaternions.items()}
-    angles = {m: np.degrees(angle_about_axis(R, a3)) for m, R in rotations.items()}
+    angles = {m: np.degrees(angle_about_axis(matrix_from_quat(q), a3))
+              for m, q in quaternions.items()}  # fmt: skip
     dphi_deg = np.degrees(dphi_norm)
     group_size, E_max, dphi_max = {}, {}, {}
     for g, mask in in_group.items():
@@ -287,7 +292,6 @@ def _analyse_chunk(
         start=start,
         stop=start + n,
         triangles=triangles,
-        rotations=rotations,
         quaternions=quaternions,
         angles=angles,
         E_HD=hd["E_norm"],
