@@ -1,0 +1,73 @@
+"""Trial files in and out: C3D and Vicon Nexus CSV.
+
+:func:`read_trial` chooses the reader by the file's suffix; the writers are what the sample-data
+simulator uses, and round-trip with the readers (``read_c3d(write_c3d(t))`` equals ``t`` to
+float32 precision, the CSV to its 6 printed decimals; gaps stay NaN).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from ..errors import InputFileError
+from ..trial import Trial
+from ._common import InputFileWarning, check_input_file
+from .c3d import read_c3d, write_c3d
+from .vicon_csv import read_vicon_csv, write_vicon_csv
+
+__all__ = [
+    "SUFFIXES",
+    "InputFileWarning",
+    "read_c3d",
+    "read_trial",
+    "read_vicon_csv",
+    "write_c3d",
+    "write_vicon_csv",
+]
+
+#: The suffixes :func:`read_trial` reads, compared case-insensitively.
+SUFFIXES = (".c3d", ".csv")
+
+
+def read_trial(path: str | os.PathLike[str], *, parse_timeout: float = 60.0) -> Trial:
+    """Read a trial from a C3D file or a Vicon Nexus CSV export, chosen by suffix.
+
+    Parameters
+    ----------
+    path : a ``.c3d`` or ``.csv`` file (any case: ``.C3D`` too).
+    parse_timeout : float, s, how long the C3D parser may take (ignored for CSV).
+
+    Returns
+    -------
+    Trial
+        Points in mm, NaN for gaps; see :func:`read_c3d` and :func:`read_vicon_csv`.
+
+    Raises
+    ------
+    InputFileError
+        A missing path, a folder, an empty file, an unsupported suffix, or what the reader
+        raises (its subclasses included).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import numpy as np
+    >>> trial = Trial(("LASI", "RASI"), np.arange(12.0).reshape(2, 2, 3), rate=100.0)
+    >>> path = Path(tempfile.mkdtemp()) / "trial.CSV"
+    >>> write_vicon_csv(trial, path, subject="Ann")
+    >>> read_trial(path).labels
+    ('LASI', 'RASI')
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in SUFFIXES:
+        raise InputFileError(
+            f"expected a file ending in {' or '.join(SUFFIXES)} (any case), found "
+            f"{path.suffix or 'no suffix'!r}",
+            path,
+        )
+    check_input_file(path)
+    if suffix == ".c3d":
+        return read_c3d(path, parse_timeout=parse_timeout)
+    return read_vicon_csv(path)

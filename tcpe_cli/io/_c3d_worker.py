@@ -1,0 +1,90 @@
+"""Child process that parses one C3D file with ezc3d: ``python -P _c3d_worker.py FILE OUT LIMIT``.
+
+ezc3d is C++: some corrupt files crash it (SIGSEGV) or make it allocate without bound, which
+would take the whole tool down. :func:`tcpe_cli.io.c3d.read_c3d` therefore runs this script
+in a child process with a time limit and turns whatever happens into an error naming the file.
+
+The script is run by its path, not as ``-m tcpe_cli.io...``, so that it imports only ezc3d
+and numpy, not the tool's packages (pandas...): a child costs the interpreter start and those
+two imports. It copies what ezc3d returns, uninterpreted, into ``OUT/result.npz``:
+
+    points     (3, n_points, n_frames) float32, as ezc3d gives them (NaN where invalid)
+    residuals  (n_points, n_frames) float32
+    labels     POINT:LABELS, LABELS2, LABELS3... joined, str
+    units      POINT:UNITS, str (absent: empty)
+    rate       POINT:RATE, float (absent: empty)
+
+If ezc3d raises, it writes ``"<ExceptionType>: <message>"`` to ``OUT/error.txt`` and exits with
+:data:`EXIT_REJECTED`; if it runs out of memory (LIMIT bytes of address space, 0 for none),
+:data:`EXIT_OUT_OF_MEMORY`. A signal or any other exit code means the child failed on its own.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+EXIT_OK = 0
+EXIT_REJECTED = 3
+EXIT_OUT_OF_MEMORY = 4
+RESULT = "result.npz"
+ERROR = "error.txt"
+
+
+def limit_memory(limit: int) -> None:
+    """Cap this process's address space at `limit` bytes (POSIX only; best effort)."""
+    if limit <= 0:
+        return
+    try:
+        import resource
+    except ImportError:  # Windows: no rlimits; the parent's time limit still applies
+        return
+    try:
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+    except (ValueError, OSError):  # a hard limit already lower, or not permitted
+        pass
+
+
+def parse(path: str, out: Path) -> int:
+    """Parse `path` with ezc3d and save its raw point data under `out`; return the exit code."""
+    import ezc3d
+    import numpy as np
+
+    try:
+        c3d = ezc3d.c3d(path)
+        point = c3d["parameters"]["POINT"]
+        labels = list(point["LABELS"]["value"]) if "LABELS" in point else []
+        k = 2
+        while f"LABELS{k}" in point:
+            labels.extend(point[f"LABELS{k}"]["value"])
+            k += 1
+        units = point["UNITS"]["value"] if "UNITS" in point else []
+        rate = point["RATE"]["value"] if "RATE" in point else []
+        points = c3d["data"]["points"][:3]
+        residuals = c3d["data"]["meta_points"]["residuals"][0]
+    except MemoryError:
+        return EXIT_OUT_OF_MEMORY
+    except Exception as exc:  # noqa: BLE001 - every ezc3d failure, reported to the parent
+        if "bad_alloc" in str(exc):  # SWIG turns C++ std::bad_alloc into RuntimeError
+            return EXIT_OUT_OF_MEMORY
+        (out / ERROR).write_text(f"{type(exc).__name__}: {exc}", encoding="utf-8")
+        return EXIT_REJECTED
+    np.savez(  # ezc3d holds samples as float32: sending them so loses nothing, halves the copy
+        out / RESULT,
+        points=np.asarray(points, dtype=np.float32),
+        residuals=np.asarray(residuals, dtype=np.float32),
+        labels=np.array([str(s) for s in labels], dtype=str),
+        units=np.array([str(s) for s in units], dtype=str),
+        rate=np.asarray(rate, dtype=np.float64).ravel(),
+    )
+    return EXIT_OK
+
+
+def main(argv: list[str]) -> int:
+    path, out, limit = argv[1], Path(argv[2]), int(argv[3])
+    limit_memory(limit)
+    return parse(path, out)
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))

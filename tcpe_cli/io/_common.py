@@ -1,0 +1,166 @@
+"""What the readers and writers share: input checks, unique labels, notices, atomic writes."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import secrets
+import warnings
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputFileError, OutputError
+
+__all__ = [
+    "UNIT_TO_MM",
+    "InputFileWarning",
+    "atomic_output",
+    "check_input_file",
+    "check_writable_points",
+    "notice",
+    "read_file_bytes",
+    "unique_labels",
+]
+
+#: Length units a trial file may declare, and the factor that converts each to mm.
+UNIT_TO_MM: dict[str, float] = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
+
+
+class InputFileWarning(UserWarning):
+    """A reader worked around something in a file (blank units, renamed labels...).
+
+    The same text is kept in :attr:`tcpe_cli.trial.Trial.warnings`.
+    """
+
+
+def check_input_file(path: str | os.PathLike[str]) -> Path:
+    """Return `path` as a Path if it names a non-empty regular file.
+
+    Raises
+    ------
+    InputFileError
+        If the path does not exist, is a folder, or is an empty file.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InputFileError("no such file", path)
+    if path.is_dir():
+        raise InputFileError("expected a file, found a folder", path)
+    if not path.is_file():
+        raise InputFileError("expected a regular file", path)
+    if path.stat().st_size == 0:
+        raise InputFileError("the file is empty (0 bytes)", path)
+    return path
+
+
+def read_file_bytes(path: Path) -> bytes:
+    """The file's bytes; an unreadable file (permissions, I/O error) is an InputFileError."""
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise InputFileError(f"cannot read the file: {exc.strerror or exc}", path) from exc
+
+
+def notice(message: str, notes: list[str]) -> None:
+    """Warn about a work-around and keep its text for ``Trial.warnings``."""
+    notes.append(message)
+    warnings.warn(message, InputFileWarning, stacklevel=3)
+
+
+def unique_labels(raw: Iterable[str]) -> tuple[list[str], list[str]]:
+    """Strip labels, name blank ones by position and make duplicates unique.
+
+    Parameters
+    ----------
+    raw : the file's labels in the file's order.
+
+    Returns
+    -------
+    labels : one unique label per input label: stripped; a blank one becomes ``M012`` (its
+        1-based position); a repeated one gets ``_2``, ``_3``... (``LASI``, ``LASI_2``).
+    notes : what was renamed, one sentence per kind of change, empty if nothing was.
+
+    Examples
+    --------
+    >>> unique_labels(["LASI ", "", "LASI"])[0]
+    ['LASI', 'M002', 'LASI_2']
+    """
+    stripped = [label.strip() for label in raw]
+    taken = {label for label in stripped if label}
+    labels: list[str] = []
+    blank: list[str] = []
+    renamed: list[str] = []
+    seen: set[str] = set()
+    for position, label in enumerate(stripped, start=1):
+        if not label:
+            label = _first_free(f"M{position:03d}", taken)
+            taken.add(label)
+            blank.append(label)
+        elif label in seen:
+            label = _first_free(label, taken)
+            taken.add(label)
+            renamed.append(label)
+        seen.add(label)
+        labels.append(label)
+    notes = []
+    if blank:
+        notes.append("blank labels named by position: " + ", ".join(blank))
+    if renamed:
+        notes.append("repeated labels renamed: " + ", ".join(renamed))
+    return labels, notes
+
+
+def _first_free(base: str, taken: set[str]) -> str:
+    """`base` if it is free, else the first free of ``base_2``, ``base_3``..."""
+    if base not in taken:
+        return base
+    k = 2
+    while f"{base}_{k}" in taken:
+        k += 1
+    return f"{base}_{k}"
+
+
+def check_writable_points(points: np.ndarray, path: Path) -> None:
+    """Refuse points that no reader would read back: infinite values.
+
+    Raises
+    ------
+    OutputError
+        If `points` holds +inf or -inf (NaN, a gap, is fine).
+    """
+    if np.isinf(points).any():
+        frame, marker, _ = np.argwhere(np.isinf(points))[0]
+        raise OutputError(
+            f"{path}: expected finite coordinates or NaN for gaps, found inf "
+            f"(frame index {frame}, marker index {marker})"
+        )
+
+
+@contextlib.contextmanager
+def atomic_output(path: Path, suffix: str) -> Iterator[Path]:
+    """Yield a temporary path next to `path`; when the block succeeds, move it onto `path`.
+
+    The temporary file is in the same folder, so :func:`os.replace` is atomic and nobody ever
+    sees a half-written file; on any error the temporary file is removed. The caller creates
+    the file (with the usual permissions); `suffix` ends its name (ezc3d insists on '.c3d').
+
+    Raises
+    ------
+    OutputError
+        If the folder does not exist or the file cannot be written or moved.
+    """
+    folder = path.parent
+    if not folder.is_dir():
+        raise OutputError(f"{path}: expected an existing folder, {folder} does not exist")
+    tmp = folder / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp{suffix}"
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except OutputError:
+        raise
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write the file: {exc}") from exc
+    finally:
+        tmp.unlink(missing_ok=True)

@@ -1,0 +1,337 @@
+"""Read and write C3D files: marker trajectories to and from a :class:`~tcpe_cli.trial.Trial`.
+
+Reading is done in three steps, because ezc3d (a C++ library) trusts what a file declares:
+
+1. :func:`~tcpe_cli.io.c3d_header.read_c3d_layout` reads the header and the parameters that size
+   the data in plain Python and checks the file holds every frame it declares (ezc3d would
+   silently return fewer), refusing MIPS files, which ezc3d does not read.
+2. ezc3d parses the file in a child process (:mod:`tcpe_cli.io._c3d_worker`) under a time limit
+   and a memory cap, so that a crash (SIGSEGV) or a runaway allocation on a corrupt file is an
+   error naming the file, not the end of the tool.
+3. The raw arrays are interpreted here: labels made unique, units converted to mm, gaps to NaN.
+
+The child costs one interpreter start plus importing numpy and ezc3d: about 0.15-0.3 s a file.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import ezc3d
+import numpy as np
+
+from ..errors import InputFileError, OutputError, ParseFailedError, SettingsError
+from ..trial import Trial
+from . import _c3d_worker
+from ._common import (
+    UNIT_TO_MM,
+    atomic_output,
+    check_input_file,
+    check_writable_points,
+    notice,
+    unique_labels,
+)
+from .c3d_header import C3DLayout, read_c3d_layout
+
+__all__ = ["read_c3d", "write_c3d", "write_c3d_arrays"]
+
+# Address space allowed to the child: the interpreter with numpy and ezc3d takes about 100 MB;
+# ezc3d holds a frame in about 10 times (float files) to 20 times (integer files) its size on
+# disk. A corrupt parameter section can make it ask for many GB; the cap turns that into an
+# error within a second instead of swapping the machine.
+_MEMORY_BASE = 1 << 30
+_MEMORY_PER_DATA_BYTE = 64
+# The script the child runs; tests point it at scripts that crash or hang on purpose.
+_WORKER_SCRIPT = Path(_c3d_worker.__file__)
+# The child does no linear algebra: one BLAS thread keeps its start-up and address space small.
+_CHILD_THREADS = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def read_c3d(path: str | os.PathLike[str], *, parse_timeout: float = 60.0) -> Trial:
+    """Read the marker trajectories of a C3D file.
+
+    Parameters
+    ----------
+    path : a C3D file: Intel or DEC processor format, float or scaled-integer data.
+    parse_timeout : float, s, how long ezc3d may take to parse the file (``math.inf``: no limit).
+
+    Returns
+    -------
+    Trial
+        ``points`` (n_frames, n_markers, 3) in mm, NaN where ezc3d gives NaN, where the residual
+        is negative, or where x, y and z are all exactly 0 (how some Vicon files code gaps);
+        ``labels`` from POINT:LABELS, LABELS2... stripped, blank ones named ``M012`` by position,
+        repeated ones made unique (``LASI_2``); ``rate`` POINT:RATE; ``first_frame`` header word 4.
+
+    Raises
+    ------
+    InputFileError
+        Missing, empty or not a C3D file; POINT:UNITS other than mm, cm or m; no points or no
+        frames; any error ezc3d raises, with its message.
+    UnsupportedFormatError
+        A MIPS (SGI) file.
+    TruncatedFileError
+        A file shorter than the frames it declares ("truncated: 74 of 89 frames").
+    ParseFailedError
+        ezc3d crashed, ran out of memory, or did not finish within `parse_timeout`.
+    SettingsError
+        `parse_timeout` is not positive.
+
+    Warns
+    -----
+    InputFileWarning
+        Blank POINT:UNITS (read as mm), renamed labels, or a missing POINT:RATE; the same
+        sentences are kept in ``Trial.warnings``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from tcpe_cli.trial import Trial
+    >>> points = np.array([[[1.0, 2.0, 3.0]], [[np.nan, np.nan, np.nan]]])  # frame 2: a gap
+    >>> path = Path(tempfile.mkdtemp()) / "trial.c3d"
+    >>> write_c3d(Trial(("LASI",), points, rate=100.0, first_frame=7), path)
+    >>> trial = read_c3d(path)
+    >>> trial.labels, trial.first_frame, trial.missing.ravel().tolist()
+    (('LASI',), 7, [False, True])
+    """
+    if not parse_timeout > 0:
+        raise SettingsError(f"expected a positive parse_timeout in s, found {parse_timeout!r}")
+    path = check_input_file(path)
+    layout = read_c3d_layout(path)
+    if layout.n_points == 0:
+        raise InputFileError("expected 3D points, found none (POINT:USED is 0)", path)
+    if layout.n_frames == 0:
+        raise InputFileError("expected frames, found none (the file declares 0 frames)", path)
+    raw = _parse_in_child(path, layout, parse_timeout)
+    return _trial_from_raw(raw, layout, path)
+
+
+def _parse_in_child(path: Path, layout: C3DLayout, timeout: float) -> dict[str, np.ndarray]:
+    """Run :mod:`~tcpe_cli.io._c3d_worker` on `path`; return its arrays or raise naming the file."""
+    limit = _MEMORY_BASE + _MEMORY_PER_DATA_BYTE * layout.data_bytes
+    with tempfile.TemporaryDirectory(prefix="tcpe-c3d-") as tmp:
+        out = Path(tmp)
+        command = [
+            sys.executable,
+            "-P",
+            os.fspath(_WORKER_SCRIPT),
+            os.fspath(path),
+            tmp,
+            str(limit),
+        ]
+        try:
+            done = subprocess.run(
+                command,
+                stdin=subprocess.DEVNULL,
+                capture_output=True,
+                timeout=None if math.isinf(timeout) else timeout,
+                env={**os.environ, **_CHILD_THREADS},
+                check=False,
+            )
+        except subprocess.TimeoutExpired:
+            raise ParseFailedError(
+                f"the C3D parser did not finish within {timeout:g} s", path
+            ) from None
+        except OSError as exc:
+            raise ParseFailedError(f"could not start the C3D parser process: {exc}", path) from exc
+        code = done.returncode
+        if code < 0:
+            raise ParseFailedError(f"the C3D parser crashed ({_signal_name(-code)})", path)
+        if code == _c3d_worker.EXIT_REJECTED:
+            error = out / _c3d_worker.ERROR
+            reason = error.read_text("utf-8").strip() if error.exists() else "no reason given"
+            raise InputFileError(f"ezc3d could not read the file: {reason}", path)
+        if code == _c3d_worker.EXIT_OUT_OF_MEMORY:
+            raise ParseFailedError(
+                f"the C3D parser ran out of memory ({limit / 2**30:.1f} GiB allowed for "
+                f"{layout.data_bytes} bytes of declared data): the parameter section is "
+                "probably corrupt",
+                path,
+            )
+        if code != _c3d_worker.EXIT_OK:
+            lines = done.stderr.decode("utf-8", "replace").strip().splitlines()
+            detail = f": {lines[-1]}" if lines else ""
+            raise ParseFailedError(
+                f"the C3D parser process failed (exit code {code}){detail}", path
+            )
+        with np.load(out / _c3d_worker.RESULT, allow_pickle=False) as npz:
+            return {name: npz[name] for name in npz.files}
+
+
+def _signal_name(number: int) -> str:
+    """'signal 11, SIGSEGV' (or just 'signal 11' for a number the platform does not name)."""
+    try:
+        return f"signal {number}, {signal.Signals(number).name}"
+    except ValueError:
+        return f"signal {number}"
+
+
+def _trial_from_raw(raw: dict[str, np.ndarray], layout: C3DLayout, path: Path) -> Trial:
+    """Interpret the child's arrays: shapes checked, gaps to NaN, mm, unique labels."""
+    # (n_frames, n_points, 3) float64, C order, from (3, n_points, n_frames) float32
+    points = np.ascontiguousarray(raw["points"].transpose(2, 1, 0), dtype=np.float64)
+    residuals = raw["residuals"].T  # (n_frames, n_points)
+    if (
+        points.shape[:2] != (layout.n_frames, layout.n_points)
+        or residuals.shape != points.shape[:2]
+    ):
+        raise InputFileError(
+            f"expected {layout.n_frames} frames of {layout.n_points} points as the file declares, "
+            f"ezc3d returned {points.shape[0]} frames of {points.shape[1]} points",
+            path,
+        )
+    notes: list[str] = []
+
+    gap = ~np.isfinite(points).all(axis=-1) | (residuals < 0) | (points == 0.0).all(axis=-1)
+    points[gap] = np.nan
+
+    names = [str(s) for s in raw["labels"][: layout.n_points]]
+    names += [""] * (layout.n_points - len(names))
+    labels, renamed = unique_labels(names)
+    for message in renamed:
+        notice(f"{path}: POINT:LABELS: {message}", notes)
+
+    units = str(raw["units"][0]).strip() if raw["units"].size else ""
+    if not units:
+        units = "mm"
+        notice(f"{path}: POINT:UNITS is blank: coordinates read as mm", notes)
+    elif units.lower() in UNIT_TO_MM:
+        units = units.lower()
+    else:
+        raise InputFileError(f"expected POINT:UNITS 'mm', 'cm' or 'm', found {units!r}", path)
+    points *= UNIT_TO_MM[units]
+
+    rate = float(raw["rate"][0]) if raw["rate"].size else float("nan")
+    if not (np.isfinite(rate) and rate > 0):
+        if not (np.isfinite(layout.rate) and layout.rate > 0):
+            raise InputFileError(
+                f"expected a positive frame rate in POINT:RATE or the header, found "
+                f"{rate:g} and {layout.rate:g}",
+                path,
+            )
+        notice(
+            f"{path}: POINT:RATE is missing or not positive: used the header's {layout.rate:g} Hz",
+            notes,
+        )
+        rate = float(layout.rate)
+
+    return Trial(
+        labels=tuple(labels),
+        points=points,
+        rate=rate,
+        first_frame=layout.first_frame,
+        source=path,
+        units=units,
+        warnings=tuple(notes),
+    )
+
+
+def write_c3d(trial: Trial, path: str | os.PathLike[str]) -> None:
+    """Write a trial's marker trajectories to a C3D file (Intel, float, POINT:UNITS 'mm').
+
+    Gaps are written as coordinates 0 with residual -1, the C3D mark of an invalid sample, so
+    :func:`read_c3d` reads them back as NaN. The file is written under a temporary name in the
+    same folder and then moved into place: no partial file is ever left at `path`.
+
+    Parameters
+    ----------
+    trial : the trial; ``trial.first_frame`` becomes header word 4.
+    path : the file to write (replaced if it exists).
+
+    Raises
+    ------
+    OutputError
+        Infinite coordinates, frame numbers beyond the header's 16 bits (first_frame 0 to
+        65535, at most 65535 frames), or a folder that cannot be written.
+    """
+    path = Path(path)
+    check_writable_points(trial.points, path)
+    missing = trial.missing
+    points = np.where(missing[..., None], 0.0, trial.points)
+    residuals = np.where(missing, -1.0, 0.0)
+    write_c3d_arrays(
+        path,
+        trial.labels,
+        points,
+        trial.rate,
+        residuals=residuals,
+        first_frame=trial.first_frame,
+        units="mm",
+    )
+
+
+def write_c3d_arrays(
+    path: str | os.PathLike[str],
+    labels: Sequence[str],
+    points: np.ndarray,
+    rate: float,
+    *,
+    residuals: np.ndarray | None = None,
+    first_frame: int = 1,
+    units: str = "mm",
+) -> None:
+    """Write exactly the given arrays to a C3D file, without interpreting them.
+
+    The lower-level writer behind :func:`write_c3d`, also used to make test files with what a
+    trial cannot hold (gaps coded as zeros, blank or other units, repeated labels).
+
+    Parameters
+    ----------
+    path : the file to write (replaced if it exists).
+    labels : one per point, written to POINT:LABELS (and LABELS2... beyond 255).
+    points : (n_frames, n_points, 3) ndarray, in `units`, written as float32.
+    rate : float, Hz, POINT:RATE.
+    residuals : (n_frames, n_points) ndarray, or None for all 0 (valid).
+    first_frame : header word 4; 0 is written as 0 (non-standard, as some writers do).
+    units : POINT:UNITS, written as given ('' for blank).
+
+    Raises
+    ------
+    OutputError
+        Frame numbers that do not fit the header, mismatched shapes, or a write that fails.
+    """
+    path = Path(path)
+    points = np.asarray(points, dtype=np.float64)
+    if points.ndim != 3 or points.shape[2] != 3 or points.shape[1] != len(labels):
+        raise OutputError(
+            f"{path}: expected points (n_frames, {len(labels)}, 3) for {len(labels)} labels, "
+            f"found {points.shape}"
+        )
+    n_frames, n_points = points.shape[:2]
+    if residuals is None:
+        residuals = np.zeros((n_frames, n_points))
+    residuals = np.asarray(residuals, dtype=np.float64)
+    if residuals.shape != (n_frames, n_points):
+        raise OutputError(
+            f"{path}: expected residuals {(n_frames, n_points)}, found {residuals.shape}"
+        )
+    last_frame = first_frame + n_frames - 1
+    if first_frame < 0 or last_frame > 0xFFFF:
+        raise OutputError(
+            f"{path}: the C3D header holds frame numbers 0 to 65535, the trial runs from frame "
+            f"{first_frame} to {last_frame}"
+        )
+
+    c3d = ezc3d.c3d()
+    point = c3d["parameters"]["POINT"]
+    point["RATE"]["value"] = [float(rate)]
+    point["LABELS"]["value"] = [str(label) for label in labels]
+    point["UNITS"]["value"] = [units] if units else []
+    data = np.ones((4, n_points, n_frames))
+    data[:3] = points.transpose(2, 1, 0)
+    c3d["data"]["points"] = data
+    c3d["data"]["meta_points"] = {"residuals": residuals.T[np.newaxis]}
+    # ezc3d keeps the first frame 0-based and writes it + 1, unless told to write it as is
+    c3d["header"]["points"]["first_frame"] = max(first_frame - 1, 0)
+    with atomic_output(path, suffix=".c3d") as tmp:
+        try:
+            c3d.write(os.fspath(tmp), first_frame_as_zero=first_frame == 0)
+        except (RuntimeError, ValueError, TypeError) as exc:
+            raise OutputError(f"{path}: ezc3d could not write the file: {exc}") from exc

@@ -1,0 +1,281 @@
+"""Self-contained HTML reports: a trial's page (Table 1, deformation, warnings, figures embedded as
+data: URIs) and a batch's page (the pooled Table 1 and a row per trial linking to its page).
+
+No network, no external CSS or JavaScript: a page opens the same from a USB stick or an e-mail.
+Every piece of text from a report (trial names, marker labels, warnings, errors) is escaped. The
+numbers are formatted by the same helpers as :func:`tcpe_cli.output.report.table_markdown`.
+"""
+
+from __future__ import annotations
+
+import base64
+from html import escape
+from pathlib import Path
+from urllib.parse import quote
+
+from .atomic import write_text_atomic
+from .report import TABLE_METHODS, _num, _range, _with_pct
+
+__all__ = ["FIGURE_CAPTIONS", "batch_html", "trial_html", "write_batch_html"]
+
+#: The figures of a trial's page, in order, with their captions.
+FIGURE_CAPTIONS = {
+    "angles": (
+        "Rotation angles about the axis (cf. Solav, Rubin & Wolf 2014, Fig. 4): every single "
+        "TCPE (grey), the group of all TCPEs (dashed green), the combined group (dashed black), "
+        "homogeneous deformation (dashed cyan), rigid body (dashed magenta) and the true angle "
+        "from the rigid reference markers (red). (a) The whole trial; (b) the most deformed "
+        "window, around the frame of largest ||E||_HD."
+    ),
+    "strain": (
+        "Strain (cf. Fig. 5): the largest ||E|| of all TCPEs (red), the largest ||E|| in the "
+        "combined group (blue) and ||E||_HD of the whole cluster (green)."
+    ),
+    "rotation": (
+        "Relative rotation (cf. Fig. 6): the largest ||dphi|| of all TCPEs (red) and in the "
+        "combined group (blue), degrees."
+    ),
+    "selection": (
+        "How often each TCPE was in the combined group, as a share of the frames where it was "
+        "valid, highest first."
+    ),
+}
+
+_CSS = """
+body { font-family: system-ui, -apple-system, "Segoe UI", Roboto, sans-serif; margin: 2em auto;
+       max-width: 1500px; padding: 0 1em; color: #222; line-height: 1.4; }
+h1 { font-size: 1.6em; margin-bottom: 0.2em; }
+h2 { font-size: 1.25em; margin-top: 1.6em; border-bottom: 1px solid #ddd; }
+table { border-collapse: collapse; margin: 0.6em 0; }
+th, td { border: 1px solid #ccc; padding: 0.3em 0.7em; }
+th { background: #f3f3f3; text-align: left; }
+td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
+p.note { color: #555; }
+.warnings li { color: #8a4b00; }
+figure { margin: 1.2em 0; }
+figure img { max-width: 100%; height: auto; border: 1px solid #eee; }
+figcaption { color: #444; font-size: 0.95em; margin-top: 0.3em; }
+"""
+
+
+def _page(title: str, body: list[str]) -> str:
+    return "\n".join([
+        "<!DOCTYPE html>",
+        '<html lang="en">',
+        "<head>",
+        '<meta charset="utf-8">',
+        '<meta name="viewport" content="width=device-width, initial-scale=1">',
+        f"<title>{escape(title)}</title>",
+        f"<style>{_CSS}</style>",
+        "</head>",
+        "<body>",
+        *body,
+        "</body>",
+        "</html>",
+        "",
+    ])  # fmt: skip
+
+
+def _table(header: list[str], rows: list[list[str]], numeric_from: int = 1,
+           raw_first: bool = False) -> str:  # fmt: skip
+    """An HTML table; every cell escaped (the first column left as is when ``raw_first``)."""
+    out = ["<table>", "<thead><tr>" + "".join(f"<th>{escape(h)}</th>" for h in header)
+           + "</tr></thead>", "<tbody>"]  # fmt: skip
+    for row in rows:
+        cells = []
+        for i, cell in enumerate(row):
+            text = cell if (raw_first and i == 0) else escape(cell)
+            cells.append(
+                f'<td class="num">{text}</td>' if i >= numeric_from else f"<td>{text}</td>"
+            )
+        out.append("<tr>" + "".join(cells) + "</tr>")
+    out += ["</tbody>", "</table>"]
+    return "\n".join(out)
+
+
+def table1_html(report: dict) -> str:
+    """Table 1 as an HTML table: the cells of ``table_markdown(report)``, formatted the same way."""
+    methods = report["methods"]
+    if "no_trial" in report:  # an empty batch, or one whose every file failed
+        return f'<p class="note">{escape(report["no_trial"])}.</p>'
+    if "no_reference" in report:
+        rows = [[m, _range(methods[m]["angle_min"], methods[m]["angle_max"])]
+                for m in TABLE_METHODS]  # fmt: skip
+        return _table(["method", "angle range [deg]"], rows)
+    rows = []
+    for m in TABLE_METHODS:
+        row = methods[m]
+        rows.append([
+            m,
+            _range(row["error_min"], row["error_max"]),
+            _with_pct(row["rmse"], row["improvement_pct"], m),
+            _with_pct(row["rmse_deformable"], row["improvement_deformable_pct"], m),
+        ])  # fmt: skip
+    header = ["method", "error range [deg]", "RMSE [deg] (% improvement), all frames",
+              "RMSE [deg] (% improvement), deformable frames"]  # fmt: skip
+    return _table(header, rows)
+
+
+def _summary(report: dict) -> list[str]:
+    if "no_trial" in report:
+        return []
+    if "no_reference" in report:
+        text = f"{report['no_reference']}. {report['frames']} frames."
+        return [f'<p class="note">{escape(text)}</p>']
+    return [
+        "<p>"
+        + escape(
+            f"{report['frames_compared']} of {report['frames']} frames compared (frames where "
+            f"the true angle and every method have an estimate); {report['deformable_frames']} "
+            f"deformable ({report['deformable_rule']}). Error = phi_method - phi_true."
+        )
+        + "</p>"
+    ]
+
+
+_WITHOUT = {
+    "no_tcpe_estimate": "had no TCPE estimate",
+    "no_HD": "had no HD estimate",
+    "no_RB": "had no RB estimate",
+    "no_true": "had no true angle",
+    "not_converged": "had a Karcher mean that did not converge",
+}
+
+
+def _report_body(report: dict) -> list[str]:
+    """Summary, Table 1, deformation and missing estimates: what trial and batch pages share."""
+    out = _summary(report)
+    out += ["<h2>Table 1</h2>", table1_html(report)]
+    if "no_trial" in report:
+        return out
+    d = report["deformation"]
+    out += ["<h2>Deformation</h2>", _table(["measure", "max"], [
+        ["max ||E|| of all TCPEs", _num(d["E_max_all"], 3)],
+        ["max ||E|| in the combined group", _num(d["E_max_combined"], 3)],
+        ["max ||E||_HD", _num(d["E_HD_max"], 3)],
+        ["max ||dphi|| of all TCPEs [deg]", _num(d["dphi_max_all"])],
+        ["max ||dphi|| in the combined group [deg]", _num(d["dphi_max_combined"])],
+    ])]  # fmt: skip
+    missing = {k: v for k, v in report.get("frames_without", {}).items() if v}
+    if missing:
+        out += ["<h2>Frames without an estimate</h2>", "<ul>"]
+        frames = report["frames"]
+        out += [f"<li>{escape(f'{v} of {frames} frames {_WITHOUT.get(k, k)}')}</li>"
+                for k, v in missing.items()]  # fmt: skip
+        out += ["</ul>"]
+    return out
+
+
+def _warnings(report: dict) -> list[str]:
+    warnings = report.get("warnings") or []
+    if not warnings:
+        return []
+    return ["<h2>Warnings</h2>", '<ul class="warnings">',
+            *(f"<li>{escape(str(w))}</li>" for w in warnings), "</ul>"]  # fmt: skip
+
+
+def trial_html(report: dict, figure_pngs: dict[str, bytes]) -> str:
+    """One trial's self-contained page.
+
+    Parameters
+    ----------
+    report : the trial's report (``table1([trial_errors(tr)], name)``, optionally with
+        ``'warnings'``: a list of str).
+    figure_pngs : figure name -> PNG bytes, embedded as data: URIs; 'angles', 'strain',
+        'rotation', 'selection' first, in that order, any other after them. May be empty.
+
+    Returns
+    -------
+    str : the HTML document.
+    """
+    name = str(report["trial"])
+    body = [f"<h1>TCPE report: {escape(name)}</h1>"]
+    body += _report_body(report)
+    body += _warnings(report)
+    keys = [k for k in FIGURE_CAPTIONS if k in figure_pngs]
+    keys += [k for k in figure_pngs if k not in FIGURE_CAPTIONS]
+    if keys:
+        body.append("<h2>Figures</h2>")
+    for key in keys:
+        data = base64.b64encode(figure_pngs[key]).decode("ascii")
+        caption = FIGURE_CAPTIONS.get(key, key)
+        body += [
+            f'<figure id="fig-{escape(key)}">',
+            f'<img src="data:image/png;base64,{data}" alt="{escape(name)}: {escape(key)}">',
+            f"<figcaption>{escape(caption)}</figcaption>",
+            "</figure>",
+        ]
+    return _page(f"TCPE report: {name}", body)
+
+
+def _trial_rows(pooled_report: dict, trial_pages: list[tuple[str, str | None]]):
+    """(name, href, per-trial report or None) per trial: trial_pages' order first, each matched
+    to the next unused per-trial report of the same name; reports not in trial_pages after."""
+    reports = list(pooled_report.get("trials", []))
+    used = [False] * len(reports)
+    rows = []
+    for name, href in trial_pages:
+        match = None
+        for i, t in enumerate(reports):
+            if not used[i] and t["trial"] == name:
+                used[i], match = True, t
+                break
+        rows.append((name, href, match))
+    rows += [(t["trial"], None, t) for i, t in enumerate(reports) if not used[i]]
+    return rows
+
+
+def batch_html(pooled_report: dict, trial_pages: list[tuple[str, str | None]]) -> str:
+    """A batch's self-contained page: the pooled Table 1 and a row per trial.
+
+    Parameters
+    ----------
+    pooled_report : from :func:`tcpe_cli.output.report.pooled_report`.
+    trial_pages : (trial name, href of its page or None) per trial. The href is a relative path
+        with '/' separators from the batch page's folder to the trial's page (not yet
+        URL-encoded: it is percent-encoded here); a trial without a page is listed without a
+        link. A trial of the pooled report missing from the list is listed after them, without
+        a link; a name missing from the pooled report (a failed file) gets a row with no numbers.
+
+    Returns
+    -------
+    str : the HTML document.
+    """
+    n = len(pooled_report.get("trials", []))
+    body = [f"<h1>TCPE batch report: {n} trial{'s' if n != 1 else ''}</h1>"]
+    body += _report_body(pooled_report)
+    rows = _trial_rows(pooled_report, trial_pages)
+    if rows:
+        body.append("<h2>Trials</h2>")
+        no_ref = "no_reference" in pooled_report
+        if no_ref:
+            header = ["trial", "frames", "max ||E||_HD"]
+        else:
+            header = ["trial", "frames", "compared"] + [f"RMSE {m} [deg]" for m in TABLE_METHODS]
+        table_rows = []
+        for name, href, t in rows:
+            cell = escape(str(name))
+            if href:
+                cell = f'<a href="{escape(quote(href, safe="/"))}">{cell}</a>'
+            if t is None:
+                table_rows.append([cell] + ["-"] * (len(header) - 1))
+            elif no_ref:
+                table_rows.append([cell, str(t["frames"]), _num(t["deformation"]["E_HD_max"], 3)])
+            else:
+                table_rows.append(
+                    [cell, str(t["frames"]), str(t["frames_compared"])]
+                    + [_num(t["methods"][m]["rmse"]) for m in TABLE_METHODS]
+                )
+        body.append(_table(header, table_rows, raw_first=True))
+    failures = pooled_report.get("failures") or []
+    if failures:
+        body += ["<h2>Files that failed</h2>", '<ul class="warnings">']
+        body += [f"<li>{escape(str(f['file']))}: {escape(str(f['error']))}</li>" for f in failures]
+        body += ["</ul>"]
+    return _page("TCPE batch report", body)
+
+
+def write_batch_html(pooled_report: dict, trial_pages: list[tuple[str, str | None]],
+                     path: str | Path) -> None:  # fmt: skip
+    """Write :func:`batch_html` to ``path`` atomically."""
+    write_text_atomic(path, batch_html(pooled_report, trial_pages))

@@ -1,0 +1,117 @@
+"""The tcpe command line, through typer's CliRunner."""
+
+import json
+import shutil
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from tcpe_cli.cli import app
+from tcpe_cli.io import read_trial, write_c3d, write_vicon_csv
+from tcpe_cli.simulate import simulate_trial
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def trials(tmp_path_factory):
+    """One short simulated pendulum trial as C3D and as Vicon CSV."""
+    folder = tmp_path_factory.mktemp("trials")
+    trial = simulate_trial(11, n_cycles=1)
+    write_c3d(trial, folder / "short.c3d")
+    write_vicon_csv(trial, folder / "short.csv", subject="Pendulum")
+    return folder
+
+
+def invoke(*args):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+def test_info_numbers_every_marker(trials):
+    result = invoke("info", trials / "short.c3d")
+    assert result.exit_code == 0, result.output
+    assert "rate:        120 Hz" in result.output
+    trial = read_trial(trials / "short.c3d")
+    for k, label in enumerate(trial.labels, start=1):
+        assert f"{k:>3}  {label}" in result.output
+
+
+def test_run_writes_every_output_and_prints_table1(trials, tmp_path):
+    result = invoke("run", trials / "short.c3d", "--out", tmp_path, "--no-plots")
+    assert result.exit_code == 0, result.output
+    assert "| combined |" in result.output and "% improvement" in result.output
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["short.tcpe-report.json", "short.tcpe-report.md",
+                     "short.tcpe-triangles.parquet", "short.tcpe.parquet"]  # fmt: skip
+    report = json.loads((tmp_path / "short.tcpe-report.json").read_text())
+    assert set(report) >= {"trial", "frames", "frames_compared", "deformable_frames",
+                           "deformable_rule", "methods", "deformation"}  # fmt: skip
+    assert set(report["methods"]) == {"all", "combined", "E", "dphi", "HD", "RB"}
+    assert set(report["methods"]["combined"]) == {
+        "error_min", "error_max", "rmse", "rmse_deformable", "improvement_pct",
+        "improvement_deformable_pct"}  # fmt: skip
+    meta = json.loads(pq.read_schema(tmp_path / "short.tcpe.parquet").metadata[b"tcpe"])
+    assert meta["cluster"] == [f"SOFT{k}" for k in range(1, 8)]
+    assert meta["axis_markers"] == ["AXIS1", "AXIS2"] and len(meta["source_sha256"]) == 64
+    tri = pq.read_table(tmp_path / "short.tcpe-triangles.parquet")
+    assert tri.num_rows == report["frames"] * 35
+
+
+def test_c3d_and_csv_give_the_same_angles(trials, tmp_path):
+    for suffix in ("c3d", "csv"):
+        result = invoke("run", trials / f"short.{suffix}", "--out", tmp_path / suffix,
+                        "--no-plots")  # fmt: skip
+        assert result.exit_code == 0, result.output
+    a = pq.read_table(tmp_path / "c3d" / "short.tcpe.parquet").to_pandas()
+    b = pq.read_table(tmp_path / "csv" / "short.tcpe.parquet").to_pandas()
+    for col in ("phi_true", "phi_combined", "phi_HD", "phi_RB"):
+        np.testing.assert_allclose(a[col], b[col], atol=1e-3)
+
+
+def test_reference_none_and_lab_axis(trials, tmp_path):
+    result = invoke("run", trials / "short.c3d", "--reference", "none", "--axis", "x",
+                    "--cluster", "markers5-11", "--out", tmp_path, "--no-plots")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "no error can be computed" in result.output
+
+
+def test_usage_errors_exit_2_with_one_line(trials, tmp_path):
+    result = invoke("run", trials / "short.c3d", "--cluster", "SOFT1,SOFT2,SOFTT3",
+                    "--out", tmp_path)  # fmt: skip
+    assert result.exit_code == 2
+    assert "no marker 'SOFTT3'" in result.output and "SOFT3" in result.output
+    assert "Traceback" not in result.output
+    assert not list(tmp_path.iterdir())
+
+
+def test_missing_file_exits_1(tmp_path):
+    result = invoke("run", tmp_path / "nope.c3d")
+    assert result.exit_code == 1
+    assert "nope.c3d" in result.output and "Traceback" not in result.output
+
+
+def test_batch_mirrors_folders_pools_and_lists_failures(trials, tmp_path):
+    src = tmp_path / "src"
+    for sub in ("a", "b"):
+        (src / sub).mkdir(parents=True)
+        shutil.copy(trials / "short.c3d", src / sub / "short.c3d")
+    (src / "b" / "broken.c3d").write_bytes(b"not a c3d file at all" * 40)
+    out = tmp_path / "out"
+    result = invoke("batch", src, "--out", out, "--jobs", "2")
+    assert result.exit_code == 1, result.output
+    assert (out / "a" / "short.tcpe.parquet").is_file()
+    assert (out / "b" / "short.tcpe.parquet").is_file()
+    assert "broken.c3d" in result.output
+    pooled = json.loads((out / "tcpe-report.json").read_text())
+    assert pooled["frames"] == 2 * pq.read_metadata(out / "a" / "short.tcpe.parquet").num_rows
+    assert [t["trial"] for t in pooled["trials"]] == ["short", "short"]
+    assert len(pooled["failures"]) == 1 and "broken.c3d" in pooled["failures"][0]["file"]
+    assert "Files that failed" in (out / "tcpe-report.md").read_text()
+
+
+def test_batch_of_nothing_fails(tmp_path):
+    result = invoke("batch", tmp_path)
+    assert result.exit_code == 1
+    assert "no .c3d or .csv trial found" in result.output

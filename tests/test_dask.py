@@ -1,0 +1,133 @@
+"""tcpe batch --scheduler on a real local Dask cluster: a scheduler and two workers, each its
+own process on 127.0.0.1, started by the test."""
+
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+pytest.importorskip("dask.distributed")
+
+from tcpe_cli.batch import RunOptions, run_batch  # noqa: E402
+from tcpe_cli.io import write_c3d  # noqa: E402
+from tcpe_cli.pipeline import Settings  # noqa: E402
+from tcpe_cli.simulate import simulate_trial  # noqa: E402
+
+BIN = Path(sys.executable).parent
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """Scheduler + two single-threaded workers; the scheduler gives up on a task after one
+    worker death, so the tool's own retry is what is tested."""
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    env = dict(os.environ, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES="0",
+               PYTHONWARNINGS="ignore")  # fmt: skip
+    log = open(tmp_path / "dask.log", "w")
+    procs = [
+        subprocess.Popen(
+            [
+                BIN / "dask",
+                "scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(port),
+                "--no-dashboard",
+            ],
+            env=env,
+            stdout=log,
+            stderr=log,
+        )
+    ]
+    workers = []
+    for k in range(2):
+        workers.append(subprocess.Popen(
+            [BIN / "dask", "worker", address, "--nthreads", "1", "--nworkers", "1",
+             "--no-dashboard", "--no-nanny", "--name", f"w{k}"],
+            env=env, stdout=log, stderr=log))  # fmt: skip
+    procs += workers
+    from dask.distributed import Client
+
+    deadline = time.time() + 60
+    while True:
+        try:
+            with Client(address, timeout=5) as c:
+                if len(c.scheduler_info()["workers"]) == 2:
+                    break
+        except OSError:
+            pass
+        if time.time() > deadline:
+            pytest.fail(
+                "the local Dask cluster did not start: " + (tmp_path / "dask.log").read_text()
+            )
+        time.sleep(0.5)
+    yield address, workers
+    for p in procs:
+        p.kill()
+        p.wait()
+    log.close()
+
+
+@pytest.fixture(scope="module")
+def trials(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("dask_trials")
+    for k in range(4):
+        write_c3d(simulate_trial(20 + k, n_cycles=1), folder / f"t{k}.c3d")
+    return folder
+
+
+def tables(folder: Path) -> dict:
+    return {p.relative_to(folder): pq.read_table(p) for p in sorted(folder.rglob("*.parquet"))}
+
+
+@pytest.mark.slow
+def test_dask_batch_equals_the_local_batch(cluster, trials, tmp_path):
+    address, _ = cluster
+    local = run_batch([trials], Settings(), out=tmp_path / "local", jobs=1)
+    remote = run_batch([trials], Settings(), out=tmp_path / "dask", scheduler=address)
+    assert not remote.failures
+    a, b = tables(tmp_path / "local"), tables(tmp_path / "dask")
+    assert a.keys() == b.keys() and len(a) == 8
+    for key in a:
+        assert a[key].equals(b[key]), key
+        assert a[key].schema.metadata == b[key].schema.metadata
+    assert remote.report["methods"] == local.report["methods"]
+
+
+@pytest.mark.slow
+def test_a_killed_worker_loses_no_file(cluster, trials, tmp_path):
+    address, workers = cluster
+    many = tmp_path / "many"
+    for k in range(3):
+        shutil.copytree(trials, many / f"copy{k}")
+    seen = []
+    killer = threading.Thread(target=lambda: (
+        [time.sleep(0.05) for _ in iter(lambda: len(seen) < 2, False)],
+        workers[0].send_signal(signal.SIGKILL)))  # fmt: skip
+    killer.start()
+    result = run_batch([many], Settings(), out=tmp_path / "out", scheduler=address,
+                       progress=lambda item, done, total: seen.append(item))  # fmt: skip
+    killer.join()
+    assert workers[0].poll() is not None, "the worker was not killed during the batch"
+    assert len(result.items) == 12 and len(seen) == 12
+    for item in result.items:
+        assert (item.errors is not None) != (item.error is not None)
+        if item.errors is not None:
+            assert (item.out_dir / f"{item.path.stem}.tcpe.parquet").is_file()
+    assert len(result.failures) == 0, [i.error for i in result.failures]
