@@ -284,4 +284,11 @@ def run_batch(
     result.report = pooled_report(ok, failures)
     report_dir = out_path if out_path is not None else Path.cwd()
     write_report(result.report, report_dir / "tcpe-report.md", report_dir / "tcpe-report.json")
+    if options.plots:
+        from .output.html import write_batch_html
+
+        pages = [(i.path.stem, None if i.errors is None else Path(os.path.relpath(
+            output_paths(i.out_dir, i.path.stem).report_html, report_dir)).as_posix())
+            for i in items]  # fmt: skip
+        write_batch_html(result.report, pages, report_dir / "tcpe-report.html")
     return result

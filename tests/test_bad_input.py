@@ -144,3 +144,30 @@ def test_debug_shows_the_traceback(tmp_path):
     result = runner.invoke(app, ["--debug", "run", str(tmp_path / "missing.c3d")])
     assert result.exit_code == 1
     assert "Traceback" in result.output
+
+
+def test_corrupted_csv_bytes_read_or_refused_in_time(tmp_path, base):
+    """Seeded byte corruptions of a valid Vicon CSV: each is read as a trial of the right shape
+    or refused with the tool's own error, quickly."""
+    import time
+
+    from tcpe_cli.errors import InputFileError
+    from tcpe_cli.io import read_trial
+
+    good = variant(tmp_path, base, "good.csv", csv=True).read_bytes()
+    rng = np.random.default_rng(7)
+    for k in range(40):
+        data = bytearray(good)
+        for _ in range(int(rng.integers(1, 4))):
+            data[int(rng.integers(0, len(data)))] = int(rng.choice(list(b"0123456789,.-\n\r xe")))
+        path = tmp_path / f"mutant{k}.csv"
+        path.write_bytes(bytes(data))
+        start = time.perf_counter()
+        try:
+            trial = read_trial(path)
+        except InputFileError as exc:
+            assert exc.path == path
+        else:
+            assert trial.points.shape[1:] == (base.n_markers, 3)
+            assert trial.labels == base.labels
+        assert time.perf_counter() - start < 5

@@ -184,8 +184,8 @@ def test_ezc3d_exception_becomes_input_file_error():
 def test_real_crash_reproducer_is_an_error_not_a_crash(tmp_path):
     # one byte in the parameter section makes ezc3d 1.7.2 die of SIGSEGV (ParseFailedError);
     # the contract, whatever ezc3d version, is an InputFileError naming the file
-    path = patched_copy(tmp_path, "segv.c3d", 2680, 0x5F)
-    with pytest.raises(InputFileError, match="segv.c3d"):
+    path = DATA / "crash_segv_ezc3d172.c3d"  # pc_real.c3d with byte 2680 set to 0x5F
+    with pytest.raises(InputFileError, match="crash_segv_ezc3d172.c3d"):
         read_c3d(path)
 
 
@@ -201,9 +201,9 @@ def test_runaway_allocation_is_stopped_by_the_memory_cap(tmp_path):
 
 def test_real_endless_loop_reproducer_meets_the_time_limit(tmp_path):
     # one byte (a parameter's group number) sends ezc3d 1.7.2 into an endless loop
-    path = patched_copy(tmp_path, "loop.c3d", 5093, 122)
+    path = DATA / "hang_loop_ezc3d172.c3d"  # pc_real.c3d with byte 5093 set to 122
     start = time.perf_counter()
-    with pytest.raises(InputFileError, match="loop.c3d"):
+    with pytest.raises(InputFileError, match="hang_loop_ezc3d172.c3d"):
         read_c3d(path, parse_timeout=1.5)
     assert time.perf_counter() - start < 10
 

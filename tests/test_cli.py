@@ -115,3 +115,16 @@ def test_batch_of_nothing_fails(tmp_path):
     result = invoke("batch", tmp_path)
     assert result.exit_code == 1
     assert "no .c3d or .csv trial found" in result.output
+
+
+def test_batch_with_plots_links_each_trial_page(trials, tmp_path):
+    src = tmp_path / "src"
+    src.mkdir()
+    shutil.copy(trials / "short.csv", src / "one.csv")
+    out = tmp_path / "out"
+    result = invoke("batch", src, "--out", out, "--plots", "--jobs", "1")
+    assert result.exit_code == 0, result.output
+    page = (out / "tcpe-report.html").read_text()
+    assert 'href="one.tcpe-report.html"' in page
+    assert (out / "one.tcpe-report.html").is_file()
+    assert (out / "one.tcpe-fig-angles.png").is_file()
