@@ -527,7 +527,8 @@ def test_property_csv_round_trip(tmp_path, trial, subject):
 
 
 garbage = st.text(
-    alphabet=st.sampled_from(list('0123456789,.-+eE naNifTrjctos:XYZmm\t\r"#')) | st.characters(),
+    alphabet=st.sampled_from(list('0123456789,.-+eE naNifTrjctos:XYZmm\t\r"#'))
+    | st.characters(exclude_categories=("Cs",)),  # no lone surrogates: a file cannot hold them
     max_size=30,
 )
 

@@ -293,7 +293,7 @@ class _TrajectoriesParser:
             k = text[: text.index("\r")].count("\n")
             raise self.error("expected one row per line, found a carriage return inside", first + k)
         # bytes, not io.StringIO: StringIO holds 4 bytes a character
-        data = io.BytesIO(text.encode("utf-8"))
+        data = io.BytesIO(text.encode("utf-8", errors="replace"))
         del text
         try:
             frame = pd.read_csv(
