@@ -81,7 +81,7 @@ def bench_engine(scale: float, repeat: int) -> None:
         t_ref = best_of(lambda: [reference_frame(x[f], X, axis, y=y[f], Y=Y)
                                  for f in range(ref_frames)], 1)  # fmt: skip
         fps, ref_fps = frames / t_engine, ref_frames / t_ref
-        print(f"| {n} | {n * (n - 1) * (n - 2) // 6} | {frames} | {fps:,.0f} | {ref_fps:,.1f} "
+        print(f"| {n} | {n * (n - 1) * (n - 2) // 6} | {frames} | {fps:,.0f} | {ref_fps:.3g} "
               f"| {fps / ref_fps:,.0f}x | {target:,} | {'yes' if fps >= target else 'no'} |")
 
 

@@ -205,8 +205,13 @@ def _work(path: Path, out_dir: Path, settings: Settings, options: RunOptions
 
 
 def _mp_context():
-    methods = multiprocessing.get_all_start_methods()
-    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    """Worker processes that do not inherit this one's threads (a progress bar's): forkserver,
+    preloaded with the package so each worker starts without importing it again; else spawn."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload([__name__])
+    return context
 
 
 def run_batch(

@@ -249,11 +249,11 @@ def report_markdown(report: dict) -> str:
     out += [
         "| measure | max |",
         "|---|---|",
-        f"| max ||E|| of all TCPEs | {_num(d['E_max_all'], 3)} |",
-        f"| max ||E|| in the combined group | {_num(d['E_max_combined'], 3)} |",
-        f"| max ||E||_HD | {_num(d['E_HD_max'], 3)} |",
-        f"| max ||dphi|| of all TCPEs [deg] | {_num(d['dphi_max_all'])} |",
-        f"| max ||dphi|| in the combined group [deg] | {_num(d['dphi_max_combined'])} |",
+        f"| max ‖E‖ of all TCPEs | {_num(d['E_max_all'], 3)} |",
+        f"| max ‖E‖ in the combined group | {_num(d['E_max_combined'], 3)} |",
+        f"| max ‖E‖_HD | {_num(d['E_HD_max'], 3)} |",
+        f"| max ‖dphi‖ of all TCPEs [deg] | {_num(d['dphi_max_all'])} |",
+        f"| max ‖dphi‖ in the combined group [deg] | {_num(d['dphi_max_combined'])} |",
         "",
     ]
     missing = {k: v for k, v in report["frames_without"].items() if v}
@@ -271,7 +271,7 @@ def report_markdown(report: dict) -> str:
     if report.get("trials"):
         out += ["## Trials", ""]
         if "no_reference" in report:
-            out += ["| trial | frames | max ||E||_HD |", "|---|---|---|"]
+            out += ["| trial | frames | max ‖E‖_HD |", "|---|---|---|"]
             out += [f"| {t['trial']} | {t['frames']} | {_num(t['deformation']['E_HD_max'], 3)} |"
                     for t in report["trials"]]  # fmt: skip
         else:
