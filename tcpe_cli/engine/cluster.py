@@ -280,8 +280,10 @@ def _analyse_chunk(
     quaternions["RB"] = rigid_body(x, X)["q"]
     if y is not None:
         quaternions = {"true": rigid_body(y, Y)["q"], **quaternions}
-    angles = {m: np.degrees(angle_about_axis(matrix_from_quat(q), a3))
-              for m, q in quaternions.items()}  # fmt: skip
+    names = list(quaternions)
+    all_angles = np.degrees(angle_about_axis(
+        matrix_from_quat(np.stack([quaternions[m] for m in names], axis=1)), a3))  # fmt: skip
+    angles = {m: all_angles[:, k] for k, m in enumerate(names)}
     dphi_deg = np.degrees(dphi_norm)
     group_size, E_max, dphi_max = {}, {}, {}
     for g, mask in in_group.items():

@@ -265,7 +265,7 @@ def karcher_mean_quat(
     q = np.where(mask[..., None], q, _IDENTITY)  # what is outside a set takes no part, NaN or not
     size = mask.sum(-1)
     k = max(int(size.max(initial=0)), 1)
-    if k < n:  # pack the members of each set into its first k slots
+    if k < 0.75 * n:  # pack the members of each set into its first k slots, when it pays
         order = np.argsort(~mask, axis=-1, kind="stable")[:, :k]
         q = np.take_along_axis(q, order[..., None], axis=1)
         mask = np.take_along_axis(mask, order, axis=1)
@@ -275,23 +275,27 @@ def karcher_mean_quat(
     S = np.swapaxes(q * weights[..., None], -1, -2) @ q
     q_avg = _top_eigenvector(4 * S - np.eye(4))
     converged = np.zeros(q_avg.shape[0], dtype=bool)
-    # iterate component first, (4, sets, members), on the sets still active
-    active = np.arange(q_avg.shape[0])
+    # iterate component first, (4, sets, members); a set that converges is recorded and left
+    # out, and the arrays are packed again once half of the sets in them are done
+    index = np.arange(q_avg.shape[0])
     members = np.ascontiguousarray(np.moveaxis(q, -1, 0))
     avg = np.ascontiguousarray(q_avg.T)
     w = weights
+    live = np.ones(index.size, dtype=bool)
     for _ in range(max_iter):
         step = _mean_log_of_relative(avg, members, w)  # eq. 19 gradient: the mean of the logs
         avg = _compose_with_exp(avg, step)
-        done = (step * step).sum(0) < tol * tol
+        done = live & ((step * step).sum(0) < tol * tol)
         if done.any():
-            q_avg[active[done]] = avg[:, done].T
-            converged[active[done]] = True
-            keep = ~done
-            active, members, avg, w = active[keep], members[:, keep], avg[:, keep], w[keep]
-        if active.size == 0:
-            break
-    q_avg[active] = avg.T
+            q_avg[index[done]] = avg[:, done].T
+            converged[index[done]] = True
+            live &= ~done
+            if not live.any():
+                break
+            if live.sum() <= live.size // 2:
+                index, members, avg, w = index[live], members[:, live], avg[:, live], w[live]
+                live = np.ones(index.size, dtype=bool)
+    q_avg[index[live]] = avg[:, live].T
     return q_avg.reshape(batch + (4,)), converged.reshape(batch)
 
 
