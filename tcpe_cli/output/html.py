@@ -14,7 +14,7 @@ from pathlib import Path
 from urllib.parse import quote
 
 from .atomic import write_text_atomic
-from .report import TABLE_METHODS, _num, _range, _with_pct
+from .report import TABLE_METHODS, format_number, format_range, format_with_pct
 
 __all__ = ["FIGURE_CAPTIONS", "batch_html", "trial_html", "write_batch_html"]
 
@@ -99,7 +99,7 @@ def table1_html(report: dict) -> str:
     if "no_trial" in report:  # an empty batch, or one whose every file failed
         return f'<p class="note">{escape(report["no_trial"])}.</p>'
     if "no_reference" in report:
-        rows = [[m, _range(methods[m]["angle_min"], methods[m]["angle_max"])]
+        rows = [[m, format_range(methods[m]["angle_min"], methods[m]["angle_max"])]
                 for m in TABLE_METHODS]  # fmt: skip
         return _table(["method", "angle range [deg]"], rows)
     rows = []
@@ -107,9 +107,9 @@ def table1_html(report: dict) -> str:
         row = methods[m]
         rows.append([
             m,
-            _range(row["error_min"], row["error_max"]),
-            _with_pct(row["rmse"], row["improvement_pct"], m),
-            _with_pct(row["rmse_deformable"], row["improvement_deformable_pct"], m),
+            format_range(row["error_min"], row["error_max"]),
+            format_with_pct(row["rmse"], row["improvement_pct"], m),
+            format_with_pct(row["rmse_deformable"], row["improvement_deformable_pct"], m),
         ])  # fmt: skip
     header = ["method", "error range [deg]", "RMSE [deg] (% improvement), all frames",
               "RMSE [deg] (% improvement), deformable frames"]  # fmt: skip
@@ -150,11 +150,11 @@ def _report_body(report: dict) -> list[str]:
         return out
     d = report["deformation"]
     out += ["<h2>Deformation</h2>", _table(["measure", "max"], [
-        ["max ||E|| of all TCPEs", _num(d["E_max_all"], 3)],
-        ["max ||E|| in the combined group", _num(d["E_max_combined"], 3)],
-        ["max ||E||_HD", _num(d["E_HD_max"], 3)],
-        ["max ||dphi|| of all TCPEs [deg]", _num(d["dphi_max_all"])],
-        ["max ||dphi|| in the combined group [deg]", _num(d["dphi_max_combined"])],
+        ["max ||E|| of all TCPEs", format_number(d["E_max_all"], 3)],
+        ["max ||E|| in the combined group", format_number(d["E_max_combined"], 3)],
+        ["max ||E||_HD", format_number(d["E_HD_max"], 3)],
+        ["max ||dphi|| of all TCPEs [deg]", format_number(d["dphi_max_all"])],
+        ["max ||dphi|| in the combined group [deg]", format_number(d["dphi_max_combined"])],
     ])]  # fmt: skip
     missing = {k: v for k, v in report.get("frames_without", {}).items() if v}
     if missing:
@@ -260,11 +260,11 @@ def batch_html(pooled_report: dict, trial_pages: list[tuple[str, str | None]]) -
             if t is None:
                 table_rows.append([cell] + ["-"] * (len(header) - 1))
             elif no_ref:
-                table_rows.append([cell, str(t["frames"]), _num(t["deformation"]["E_HD_max"], 3)])
+                table_rows.append([cell, str(t["frames"]), format_number(t["deformation"]["E_HD_max"], 3)])
             else:
                 table_rows.append(
                     [cell, str(t["frames"]), str(t["frames_compared"])]
-                    + [_num(t["methods"][m]["rmse"]) for m in TABLE_METHODS]
+                    + [format_number(t["methods"][m]["rmse"]) for m in TABLE_METHODS]
                 )
         body.append(_table(header, table_rows, raw_first=True))
     failures = pooled_report.get("failures") or []

@@ -23,6 +23,9 @@ __all__ = [
     "write_report",
     "table_markdown",
     "paper_comparison_markdown",
+    "format_number",
+    "format_range",
+    "format_with_pct",
 ]
 
 #: The rows of Table 1, in the paper's order.
@@ -191,19 +194,19 @@ def pooled_report(te: list[TrialErrors], failures: list[tuple[str, str]] | None 
     return report
 
 
-def _num(x: float, digits: int = 2) -> str:
+def format_number(x: float, digits: int = 2) -> str:
     return "-" if x is None or not np.isfinite(x) else f"{x:.{digits}f}"
 
 
-def _range(lo: float, hi: float) -> str:
-    fmt = lambda v: f"({_num(v)})" if np.isfinite(v) and v < 0 else _num(v)  # noqa: E731
+def format_range(lo: float, hi: float) -> str:
+    fmt = lambda v: f"({format_number(v)})" if np.isfinite(v) and v < 0 else format_number(v)  # noqa: E731
     return f"{fmt(lo)} – {fmt(hi)}"
 
 
-def _with_pct(value: float, pct: float, method: str) -> str:
+def format_with_pct(value: float, pct: float, method: str) -> str:
     if method == "all" or not np.isfinite(pct):
-        return _num(value)
-    return f"{_num(value)} ({pct:.1f}%)"
+        return format_number(value)
+    return f"{format_number(value)} ({pct:.1f}%)"
 
 
 def table_markdown(report: dict) -> str:
@@ -213,7 +216,7 @@ def table_markdown(report: dict) -> str:
         return report["no_trial"] + "."
     if "no_reference" in report:
         lines = ["| method | angle range [deg] |", "|---|---|"]
-        lines += [f"| {m} | {_range(methods[m]['angle_min'], methods[m]['angle_max'])} |"
+        lines += [f"| {m} | {format_range(methods[m]['angle_min'], methods[m]['angle_max'])} |"
                   for m in TABLE_METHODS]  # fmt: skip
         return "\n".join(lines)
     lines = [
@@ -224,9 +227,9 @@ def table_markdown(report: dict) -> str:
     for m in TABLE_METHODS:
         row = methods[m]
         lines.append(
-            f"| {m} | {_range(row['error_min'], row['error_max'])} "
-            f"| {_with_pct(row['rmse'], row['improvement_pct'], m)} "
-            f"| {_with_pct(row['rmse_deformable'], row['improvement_deformable_pct'], m)} |"
+            f"| {m} | {format_range(row['error_min'], row['error_max'])} "
+            f"| {format_with_pct(row['rmse'], row['improvement_pct'], m)} "
+            f"| {format_with_pct(row['rmse_deformable'], row['improvement_deformable_pct'], m)} |"
         )
     return "\n".join(lines)
 
@@ -249,11 +252,11 @@ def report_markdown(report: dict) -> str:
     out += [
         "| measure | max |",
         "|---|---|",
-        f"| max ‖E‖ of all TCPEs | {_num(d['E_max_all'], 3)} |",
-        f"| max ‖E‖ in the combined group | {_num(d['E_max_combined'], 3)} |",
-        f"| max ‖E‖_HD | {_num(d['E_HD_max'], 3)} |",
-        f"| max ‖dphi‖ of all TCPEs [deg] | {_num(d['dphi_max_all'])} |",
-        f"| max ‖dphi‖ in the combined group [deg] | {_num(d['dphi_max_combined'])} |",
+        f"| max ‖E‖ of all TCPEs | {format_number(d['E_max_all'], 3)} |",
+        f"| max ‖E‖ in the combined group | {format_number(d['E_max_combined'], 3)} |",
+        f"| max ‖E‖_HD | {format_number(d['E_HD_max'], 3)} |",
+        f"| max ‖dphi‖ of all TCPEs [deg] | {format_number(d['dphi_max_all'])} |",
+        f"| max ‖dphi‖ in the combined group [deg] | {format_number(d['dphi_max_combined'])} |",
         "",
     ]
     missing = {k: v for k, v in report["frames_without"].items() if v}
@@ -272,13 +275,13 @@ def report_markdown(report: dict) -> str:
         out += ["## Trials", ""]
         if "no_reference" in report:
             out += ["| trial | frames | max ‖E‖_HD |", "|---|---|---|"]
-            out += [f"| {t['trial']} | {t['frames']} | {_num(t['deformation']['E_HD_max'], 3)} |"
+            out += [f"| {t['trial']} | {t['frames']} | {format_number(t['deformation']['E_HD_max'], 3)} |"
                     for t in report["trials"]]  # fmt: skip
         else:
             out += ["| trial | frames | compared | RMSE all | RMSE combined | RMSE E | RMSE dphi "
                     "| RMSE HD | RMSE RB |", "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
             for t in report["trials"]:
-                rm = " | ".join(_num(t["methods"][m]["rmse"]) for m in TABLE_METHODS)
+                rm = " | ".join(format_number(t["methods"][m]["rmse"]) for m in TABLE_METHODS)
                 out.append(f"| {t['trial']} | {t['frames']} | {t['frames_compared']} | {rm} |")
         out += [""]
     if report.get("failures"):
@@ -317,11 +320,11 @@ def paper_comparison_markdown(report: dict) -> str:
         row, paper = report["methods"][m], PAPER_TABLE1[m]
         p_all, p_def = paper["improvement_pct"], paper["improvement_deformable_pct"]
         lines.append(
-            f"| {m} | {_range(row['error_min'], row['error_max'])} "
-            f"| {_range(paper['error_min'], paper['error_max'])} "
-            f"| {_with_pct(row['rmse'], row['improvement_pct'], m)} "
-            f"| {_with_pct(paper['rmse'], p_all, m)} "
-            f"| {_with_pct(row['rmse_deformable'], row['improvement_deformable_pct'], m)} "
-            f"| {_with_pct(paper['rmse_deformable'], p_def, m)} |"
+            f"| {m} | {format_range(row['error_min'], row['error_max'])} "
+            f"| {format_range(paper['error_min'], paper['error_max'])} "
+            f"| {format_with_pct(row['rmse'], row['improvement_pct'], m)} "
+            f"| {format_with_pct(paper['rmse'], p_all, m)} "
+            f"| {format_with_pct(row['rmse_deformable'], row['improvement_deformable_pct'], m)} "
+            f"| {format_with_pct(paper['rmse_deformable'], p_def, m)} |"
         )
     return "\n".join(lines)
