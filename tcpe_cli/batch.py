@@ -135,15 +135,20 @@ def find_trials(paths: Iterable[str | Path]) -> list[tuple[Path, Path]]:
     InputFileError : a path that does not exist, or a file of another kind given by name.
     """
     found: list[tuple[Path, Path]] = []
+    seen: set[Path] = set()
     for p in map(Path, paths):
         if p.is_dir():
             files = sorted(f for f in p.rglob("*") if f.is_file()
                            and f.suffix.lower() in TRIAL_SUFFIXES and not f.name.startswith("."))
-            found += [(f, p) for f in files]
+            candidates = [(f, p) for f in files]
         elif p.is_file():
-            found.append((p, p.parent))
+            candidates = [(p, p.parent)]
         else:
             raise InputFileError("no such file or folder", p)
+        for f, root in candidates:  # a file named twice (or inside a folder named too) runs once
+            if f.resolve() not in seen:
+                seen.add(f.resolve())
+                found.append((f, root))
     return found
 
 
@@ -202,6 +207,16 @@ def _work(path: Path, out_dir: Path, settings: Settings, options: RunOptions
         return None, str(exc)
     except Exception as exc:  # a bug must not stop the batch: it is this file's error
         return None, f"unexpected {type(exc).__name__}: {exc}"
+
+
+def _exit_on_sigterm() -> None:
+    """Turn SIGTERM into SystemExit, so that outputs being written are removed, not left."""
+    import signal
+
+    def handler(signum, frame):
+        raise SystemExit(128 + signum)
+
+    signal.signal(signal.SIGTERM, handler)
 
 
 def _mp_context():
@@ -270,7 +285,8 @@ def run_batch(
         for item in items:
             finish(item, _work(item.path, item.out_dir, *args))
     else:
-        with ProcessPoolExecutor(max_workers=min(jobs, total), mp_context=_mp_context()) as pool:
+        with ProcessPoolExecutor(max_workers=min(jobs, total), mp_context=_mp_context(),
+                                 initializer=_exit_on_sigterm) as pool:  # fmt: skip
             futures: dict[Future, BatchItem] = {
                 pool.submit(_work, i.path, i.out_dir, *args): i for i in items
             }

@@ -43,11 +43,16 @@ def main(
     ] = False,
 ) -> None:
     _state["debug"] = debug
+    from .batch import _exit_on_sigterm
+
+    _exit_on_sigterm()  # a killed run removes what it was writing, as Ctrl-C does
 
 
-def _fail(exc: BaseException, code: int) -> typer.Exit:
-    if _state["debug"]:
+def _fail(exc: BaseException | str, code: int) -> typer.Exit:
+    if _state["debug"] and isinstance(exc, BaseException):
         traceback.print_exception(exc, file=sys.stderr)
+    elif _state["debug"]:
+        traceback.print_exc(file=sys.stderr)
     typer.echo(f"tcpe: error: {exc}", err=True)
     return typer.Exit(code)
 
@@ -122,6 +127,8 @@ def run(
         settings = _settings(axis, reference, cluster, ref_frame, threshold, min_group,
                              deformable_strain)  # fmt: skip
         errors, report = process_file(file, out, settings, RunOptions(plots, parse_timeout))
+    except (SelectionError, SettingsError) as exc:
+        raise _fail(f"{file}: {exc}", 2) from None
     except TcpeError as exc:
         raise _fail(exc, _exit_code(exc)) from None
     for w in report.get("warnings", []):
@@ -136,6 +143,7 @@ def _print_report(report: dict) -> None:
         typer.echo(f"{report['trial']}: {report['frames']} frames; {report['no_reference']}")
     elif "no_trial" in report:
         typer.echo(f"{report['trial']}: {report['no_trial']}")
+        return
     else:
         typer.echo(f"{report['trial']}: {report['frames_compared']} of {report['frames']} frames "
                    f"compared, {report['deformable_frames']} deformable")  # fmt: skip

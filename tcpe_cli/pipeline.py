@@ -17,6 +17,9 @@ from .errors import SelectionError, SettingsError
 from .selection import parse_axis, parse_selection
 from .trial import Trial
 
+#: The default cluster (every marker not in the reference) is refused above this many markers.
+MAX_DEFAULT_CLUSTER = 20
+
 __all__ = ["Settings", "Selection", "TrialResult", "select", "analyse_trial", "tcpe_names"]
 
 
@@ -100,6 +103,13 @@ def select(trial: Trial, settings: Settings) -> Selection:
                 f"--cluster and --reference share {', '.join(both)}: a marker is either on the "
                 "soft tissue or on the rigid reference"
             )
+    if settings.cluster is None and len(cluster) > MAX_DEFAULT_CLUSTER:
+        n = len(cluster)
+        raise SelectionError(
+            f"--cluster: by default the cluster is every marker not in the reference, here {n} "
+            f"markers ({n * (n - 1) * (n - 2) // 6:,} TCPEs); a TCPE cluster is the markers of "
+            "one body segment: name them with --cluster"
+        )
     if len(cluster) < 3:
         raise SelectionError(
             f"--cluster: a cluster needs at least 3 markers, got {len(cluster)}"
@@ -110,14 +120,28 @@ def select(trial: Trial, settings: Settings) -> Selection:
             f"--reference: the rigid reference needs at least 3 markers, got {len(reference)}; "
             "use --reference none to run without ground truth"
         )
+    n_tcpes = len(cluster) * (len(cluster) - 1) * (len(cluster) - 2) // 6
+    if n_tcpes < settings.min_group:
+        raise SettingsError(
+            f"a {len(cluster)}-marker cluster has {n_tcpes} TCPE{'s' * (n_tcpes != 1)}, fewer "
+            f"than --min-group {settings.min_group}: no group can be formed"
+        )
     vector, axis_markers = parse_axis(settings.axis, labels)
     selected = sorted(set(cluster) | set(reference) | set(axis_markers))
     visible = ~trial.missing[:, selected]
     if settings.ref_frame is None:
         complete = np.flatnonzero(visible.all(-1))
         if complete.size == 0:
+            never = [labels[i] for i, seen in zip(selected, visible.any(0)) if not seen]
+            if never:
+                raise SettingsError(
+                    f"{', '.join(never)} {'is' if len(never) == 1 else 'are'} missing in every "
+                    "frame: select other markers (--cluster, --reference, --axis), or run "
+                    "without ground truth with --reference none"
+                )
             raise SettingsError(
-                "no frame has every selected marker visible; choose one with --ref-frame"
+                "no frame has every selected marker visible; choose the reference frame with "
+                "--ref-frame"
             )
         ref_index = int(complete[0])
     else:

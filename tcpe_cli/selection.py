@@ -17,7 +17,7 @@ from .errors import SelectionError
 __all__ = ["parse_selection", "parse_axis", "LAB_AXES"]
 
 LAB_AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
-_RANGE = re.compile(r"^markers?(\d+)(?:-(\d+))?$", re.IGNORECASE)
+_RANGE = re.compile(r"^markers(\d+)(?:-(\d+))?$")  # not 'Marker1': that is a common label
 _NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _VECTOR = re.compile(rf"^\s*({_NUMBER})\s*,\s*({_NUMBER})\s*,\s*({_NUMBER})\s*$")
 
@@ -75,7 +75,11 @@ def parse_selection(text: str, labels: tuple[str, ...] | list[str], option: str 
         if m and token not in labels:
             first = int(m.group(1))
             last = int(m.group(2)) if m.group(2) else first
-            if first < 1 or last > len(labels) or first > last:
+            if first > last:
+                raise SelectionError(
+                    f"{option}: '{token}' runs backwards: write markers{last}-{first}"
+                )
+            if first < 1 or last > len(labels):
                 raise SelectionError(
                     f"{option}: '{token}' is out of range: this trial has markers 1-{len(labels)}"
                 )

@@ -111,7 +111,7 @@ def test_marker_missing_everywhere_and_in_the_reference_frame(tmp_path, base):
     pts = base.points.copy()
     pts[:, 6] = np.nan
     path = variant(tmp_path, base, "gone.c3d", pts)
-    assert_refused(run(path), 2, "no frame has every selected marker")
+    assert_refused(run(path), 2, "gone.c3d", "SOFT3 is missing in every frame", "--reference none")
     result = run(path, "--cluster", "SOFT1,SOFT2,SOFT4,SOFT5", "--out", tmp_path / "ok")
     assert result.exit_code == 0, result.output
     pts = base.points.copy()

@@ -1,6 +1,7 @@
 """The tcpe command line, through typer's CliRunner."""
 
 import json
+from pathlib import Path
 import shutil
 
 import numpy as np
@@ -128,3 +129,47 @@ def test_batch_with_plots_links_each_trial_page(trials, tmp_path):
     assert 'href="one.tcpe-report.html"' in page
     assert (out / "one.tcpe-report.html").is_file()
     assert (out / "one.tcpe-fig-angles.png").is_file()
+
+
+def test_a_file_named_twice_runs_once(trials, tmp_path):
+    src = tmp_path / "src"
+    src.mkdir()
+    shutil.copy(trials / "short.c3d", src / "short.c3d")
+    out = tmp_path / "out"
+    result = invoke("batch", src / "short.c3d", src, "--out", out, "--jobs", "1")
+    assert result.exit_code == 0, result.output
+    pooled = json.loads((out / "tcpe-report.json").read_text())
+    assert [t["trial"] for t in pooled["trials"]] == ["short"]
+
+
+def test_two_trials_with_one_stem_in_one_folder_are_refused(trials, tmp_path):
+    result = invoke("batch", trials, "--out", tmp_path / "out")
+    assert result.exit_code == 2
+    assert "would write the same outputs" in result.output
+
+
+def test_sigterm_leaves_no_partial_output(tmp_path):
+    """A run killed with SIGTERM while it writes removes its temporary files."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    trial = simulate_trial(12, n_cycles=1)
+    long = np.tile(trial.points, (120, 1, 1))
+    from tcpe_cli.trial import Trial
+
+    write_vicon_csv(Trial(trial.labels, long, 120.0), tmp_path / "long.csv", subject="P")
+    out = tmp_path / "out"
+    tcpe = Path(sys.executable).parent / "tcpe"
+    proc = subprocess.Popen([tcpe, "run", tmp_path / "long.csv", "--out", out, "--no-plots"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    deadline = time.time() + 120
+    while not (out.exists() and any(p.suffix == ".part" for p in out.iterdir())):
+        assert proc.poll() is None, "the run ended before it began writing"
+        assert time.time() < deadline
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(timeout=60)
+    assert proc.returncode != 0
+    assert list(out.iterdir()) == []

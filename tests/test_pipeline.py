@@ -82,15 +82,24 @@ def test_usage_errors():
     with pytest.raises(SettingsError, match="coincide"):
         select(Trial(trial.labels, pts, 120.0), Settings())
     pts = trial.points.copy()
-    pts[:, 4:7] = np.linspace(0, 1, 3)[:, None] * [10.0, 20.0, 30.0]
+    pts[:, 4:8] = np.linspace(0, 1, 4)[:, None] * [10.0, 20.0, 30.0]
     with pytest.raises(SettingsError, match="collinear"):
-        select(Trial(trial.labels, pts, 120.0), Settings(cluster="S1,S2,S3"))
+        select(Trial(trial.labels, pts, 120.0), Settings(cluster="S1,S2,S3,S4"))
     pts = trial.points.copy()
     pts[:, 5] = np.nan
-    with pytest.raises(SettingsError, match="no frame has every selected marker"):
+    with pytest.raises(SettingsError, match="S2 is missing in every frame"):
         select(Trial(trial.labels, pts, 120.0), Settings())
     with pytest.raises(SettingsError, match="threshold"):
         Settings(threshold=2)
+    with pytest.raises(SettingsError, match="3-marker cluster has 1 TCPE, fewer than --min-group 3"):
+        select(trial, Settings(cluster="S1,S2,S3"))
+    with pytest.raises(SettingsError, match="5-marker cluster has 10 TCPEs"):
+        select(trial, Settings(cluster="markers5-9", min_group=20))
+    wide = Trial([f"M{k}" for k in range(26)], np.random.default_rng(1).normal(size=(3, 26, 3)),
+                 100.0)  # fmt: skip
+    with pytest.raises(SelectionError, match="22 markers .1,540 TCPEs.*name them with --cluster"):
+        select(wide, Settings())
+    assert len(select(wide, Settings(cluster="markers5-26")).cluster) == 22
 
 
 def test_streamed_chunks_equal_the_kept_result():

@@ -37,6 +37,15 @@ def test_out_of_range_duplicate_and_empty():
         parse_selection("S1,,S2", LABELS)
 
 
+def test_labels_that_look_like_positions_stay_labels():
+    labels = ("ArmL:Marker1", "ForearmL:Marker1", "ArmL:Marker2")
+    with pytest.raises(SelectionError, match="'Marker1' is ambiguous"):
+        parse_selection("Marker1", labels)
+    assert parse_selection("Marker2,markers1", labels) == [2, 0]
+    with pytest.raises(SelectionError, match="runs backwards: write markers1-3"):
+        parse_selection("markers3-1", labels)
+
+
 def test_ambiguous_bare_name():
     labels = ("A:X", "B:X", "A:Y")
     with pytest.raises(SelectionError, match="ambiguous"):

@@ -60,6 +60,7 @@ def read_trial(path: str | os.PathLike[str], *, parse_timeout: float = 60.0) -> 
     ('LASI', 'RASI')
     """
     path = Path(path)
+    check_input_file(path)  # a missing path or a folder is said so first
     suffix = path.suffix.lower()
     if suffix not in SUFFIXES:
         raise InputFileError(
@@ -67,7 +68,6 @@ def read_trial(path: str | os.PathLike[str], *, parse_timeout: float = 60.0) -> 
             f"{path.suffix or 'no suffix'!r}",
             path,
         )
-    check_input_file(path)
     if suffix == ".c3d":
         return read_c3d(path, parse_timeout=parse_timeout)
     return read_vicon_csv(path)

@@ -286,7 +286,8 @@ def report_markdown(report: dict) -> str:
         out += [""]
     if report.get("failures"):
         out += ["## Files that failed", ""]
-        out += [f"- {f['file']}: {f['error']}" for f in report["failures"]]
+        out += [f"- {f['error']}" if str(f["file"]) in f["error"] else f"- {f['file']}: {f['error']}"
+                for f in report["failures"]]  # fmt: skip
         out += [""]
     return "\n".join(out)
 
