@@ -238,5 +238,23 @@ def simulate(
         typer.echo(str(p))
 
 
+# click's UsageError, whichever click typer carries: the base of typer.BadParameter
+_UsageError = typer.BadParameter.__mro__[1]
+
+
+def entry() -> None:
+    """The console script: the app, with usage errors as one line on stderr and exit status 2."""
+    try:
+        code = app(standalone_mode=False)
+    except _UsageError as exc:
+        where = exc.ctx.command_path if exc.ctx is not None else "tcpe"
+        typer.echo(f"tcpe: error: {exc.format_message()} (see '{where} --help')", err=True)
+        sys.exit(2)
+    except (typer.Abort, KeyboardInterrupt):
+        typer.echo("tcpe: interrupted", err=True)
+        sys.exit(130)
+    sys.exit(code if isinstance(code, int) else 0)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    app()
+    entry()

@@ -171,3 +171,22 @@ def test_corrupted_csv_bytes_read_or_refused_in_time(tmp_path, base):
             assert trial.points.shape[1:] == (base.n_markers, 3)
             assert trial.labels == base.labels
         assert time.perf_counter() - start < 5
+
+
+@pytest.mark.parametrize("args,words", [
+    (["run", "--tresh", "1", "x.c3d"], ["No such option: --tresh", "--threshold"]),
+    (["bogus"], ["No such command 'bogus'"]),
+    (["run", "x.c3d", "--min-group", "many"], ["--min-group"]),
+    (["run"], ["Missing argument"]),
+])  # fmt: skip
+def test_the_console_script_gives_usage_errors_in_one_line(args, words):
+    import subprocess
+    import sys
+
+    tcpe = Path(sys.executable).parent / "tcpe"
+    done = subprocess.run([tcpe, *args], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("tcpe: error:"), done.stderr
+    for w in words:
+        assert w in lines[0]
