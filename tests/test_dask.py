@@ -131,3 +131,18 @@ def test_a_killed_worker_loses_no_file(cluster, trials, tmp_path):
         if item.errors is not None:
             assert (item.out_dir / f"{item.path.stem}.tcpe.parquet").is_file()
     assert len(result.failures) == 0, [i.error for i in result.failures]
+
+
+def test_dask_is_imported_only_when_asked_for(trials, tmp_path):
+    code = (
+        "import sys\n"
+        "from tcpe_cli.cli import app\n"
+        "from tcpe_cli.batch import run_batch\n"
+        "from tcpe_cli.pipeline import Settings\n"
+        f"run_batch([{str(trials)!r}], Settings(), out={str(tmp_path)!r}, jobs=1)\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"
