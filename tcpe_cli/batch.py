@@ -18,6 +18,7 @@ from pathlib import Path
 from . import __version__
 from .errors import InputFileError, SettingsError, TcpeError
 from .io import read_trial
+from .output.atomic import exit_on_sigterm
 from .output.parquet import TriangleTableWriter, write_frames
 from .output.report import TrialErrors, pooled_report, table1, trial_errors, write_report
 from .pipeline import Settings, analyse_trial, select, tcpe_names
@@ -209,16 +210,6 @@ def _work(path: Path, out_dir: Path, settings: Settings, options: RunOptions
         return None, f"unexpected {type(exc).__name__}: {exc}"
 
 
-def _exit_on_sigterm() -> None:
-    """Turn SIGTERM into SystemExit, so that outputs being written are removed, not left."""
-    import signal
-
-    def handler(signum, frame):
-        raise SystemExit(128 + signum)
-
-    signal.signal(signal.SIGTERM, handler)
-
-
 def _mp_context():
     """Worker processes that do not inherit this one's threads (a progress bar's): forkserver,
     preloaded with the package so each worker starts without importing it again; else spawn."""
@@ -286,7 +277,7 @@ def run_batch(
             finish(item, _work(item.path, item.out_dir, *args))
     else:
         with ProcessPoolExecutor(max_workers=min(jobs, total), mp_context=_mp_context(),
-                                 initializer=_exit_on_sigterm) as pool:  # fmt: skip
+                                 initializer=exit_on_sigterm) as pool:  # fmt: skip
             futures: dict[Future, BatchItem] = {
                 pool.submit(_work, i.path, i.out_dir, *args): i for i in items
             }

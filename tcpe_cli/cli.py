@@ -43,9 +43,9 @@ def main(
     ] = False,
 ) -> None:
     _state["debug"] = debug
-    from .batch import _exit_on_sigterm
+    from .output.atomic import exit_on_sigterm
 
-    _exit_on_sigterm()  # a killed run removes what it was writing, as Ctrl-C does
+    exit_on_sigterm()  # a killed run removes what it was writing, as Ctrl-C does
 
 
 def _fail(exc: BaseException | str, code: int) -> typer.Exit:
@@ -55,10 +55,6 @@ def _fail(exc: BaseException | str, code: int) -> typer.Exit:
         traceback.print_exc(file=sys.stderr)
     typer.echo(f"tcpe: error: {exc}", err=True)
     return typer.Exit(code)
-
-
-def _exit_code(exc: TcpeError) -> int:
-    return 2 if isinstance(exc, SelectionError | SettingsError) else 1
 
 
 # options shared by run and batch
@@ -130,7 +126,7 @@ def run(
     except (SelectionError, SettingsError) as exc:
         raise _fail(f"{file}: {exc}", 2) from None
     except TcpeError as exc:
-        raise _fail(exc, _exit_code(exc)) from None
+        raise _fail(exc, 1) from None
     for w in report.get("warnings", []):
         typer.echo(f"tcpe: warning: {file}: {w}", err=True)
     _print_report(report)

@@ -6,7 +6,7 @@ No printing and no paths are chosen here; :mod:`tcpe_cli.output` writes what thi
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -214,18 +214,6 @@ class TrialResult:
         """(n_frames,) bool: ||E||_HD > deformable_strain (NaN counts as not deformable)."""
         with np.errstate(invalid="ignore"):
             return np.nan_to_num(self.result.E_HD, nan=-np.inf) > self.settings.deformable_strain
-
-    def metadata(self, source_sha256: str | None, version: str) -> dict:
-        return {
-            "source": str(self.trial.source) if self.trial.source else None,
-            "source_sha256": source_sha256,
-            "rate_hz": self.trial.rate,
-            **self.selection.describe(self.trial),
-            "settings": asdict(self.settings),
-            "threshold": self.settings.threshold,
-            "min_group": self.settings.min_group,
-            "tcpe_cli_version": version,
-        }
 
 
 def analyse_trial(

@@ -173,3 +173,25 @@ def test_sigterm_leaves_no_partial_output(tmp_path):
     proc.wait(timeout=60)
     assert proc.returncode != 0
     assert list(out.iterdir()) == []
+
+
+def test_run_writes_beside_the_file_by_default(trials, tmp_path):
+    shutil.copy(trials / "short.csv", tmp_path / "here.csv")
+    result = invoke("run", tmp_path / "here.csv", "--no-plots")
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "here.tcpe.parquet").is_file()
+    assert (tmp_path / "here.tcpe-report.json").is_file()
+
+
+def test_starting_the_command_line_loads_no_heavy_library():
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom typer.testing import CliRunner\nfrom tcpe_cli.cli import app\n"
+            "CliRunner().invoke(app, ['--help'])\n"
+            "print([m for m in ('pyarrow', 'pandas', 'ezc3d', 'matplotlib', 'dask') "
+            "if m in sys.modules])")  # fmt: skip
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=60)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"

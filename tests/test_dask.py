@@ -16,7 +16,7 @@ import pytest
 
 pytest.importorskip("dask.distributed")
 
-from tcpe_cli.batch import RunOptions, run_batch  # noqa: E402
+from tcpe_cli.batch import run_batch  # noqa: E402
 from tcpe_cli.io import write_c3d  # noqa: E402
 from tcpe_cli.pipeline import Settings  # noqa: E402
 from tcpe_cli.simulate import simulate_trial  # noqa: E402
