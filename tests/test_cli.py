@@ -105,6 +105,7 @@ def test_batch_mirrors_folders_pools_and_lists_failures(trials, tmp_path):
     assert (out / "a" / "short.tcpe.parquet").is_file()
     assert (out / "b" / "short.tcpe.parquet").is_file()
     assert "broken.c3d" in result.output
+    assert "[3/3]" in result.output  # progress, one line a file when not on a terminal
     pooled = json.loads((out / "tcpe-report.json").read_text())
     assert pooled["frames"] == 2 * pq.read_metadata(out / "a" / "short.tcpe.parquet").num_rows
     assert [t["trial"] for t in pooled["trials"]] == ["short", "short"]
