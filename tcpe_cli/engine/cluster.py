@@ -13,7 +13,7 @@ import numpy as np
 
 from .groups import normalise, relative_rotation_norms, select_group
 from .lsq import homogeneous_deformation, rigid_body
-from .rotations import angle_about_axis, karcher_mean_quat, matrix_from_quat
+from .rotations import angle_about_axis_quat, karcher_mean_quat, matrix_from_quat
 from .tcpe import tcpe_kinematics, triangle_indices
 
 __all__ = [
@@ -281,8 +281,7 @@ def _analyse_chunk(
     if y is not None:
         quaternions = {"true": rigid_body(y, Y)["q"], **quaternions}
     names = list(quaternions)
-    all_angles = np.degrees(angle_about_axis(
-        matrix_from_quat(np.stack([quaternions[m] for m in names], axis=1)), a3))  # fmt: skip
+    all_angles = np.degrees(angle_about_axis_quat(np.stack([quaternions[m] for m in names], 1), a3))
     angles = {m: all_angles[:, k] for k, m in enumerate(names)}
     dphi_deg = np.degrees(dphi_norm)
     group_size, E_max, dphi_max = {}, {}, {}
@@ -306,7 +305,7 @@ def _analyse_chunk(
     if keep_tcpes:
         result.valid = valid
         result.E_norm = E_norm
-        result.phi = np.degrees(angle_about_axis(kin["R"], a3))
+        result.phi = np.degrees(angle_about_axis_quat(kin["q"], a3))
         result.dphi_norm = dphi_deg
         result.N_E, result.N_dphi, result.N_combined = N_E, N_dphi, N_combined
         result.in_E, result.in_dphi = in_group["E"], in_group["dphi"]

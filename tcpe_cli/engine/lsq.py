@@ -3,13 +3,15 @@
 Both fit the cluster markers that are visible in the frame and in the reference; their centroids
 (eq. 20) are taken over that same subset, so a missing marker gives the fit of the cluster without
 it. Nothing loops over frames; frames without enough markers are NaN, never an exception.
+
+Inside, every 3x3 matrix is component first, ``(3, 3, n_frames)`` (see ``rotations``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .rotations import _det3, matrix_from_quat, nearest_rotation_quat
+from .rotations import _last, det3_cf, matrix_from_quat_cf, nearest_rotation_quat_cf
 
 __all__ = [
     "COPLANAR_TOL",
@@ -24,6 +26,33 @@ __all__ = [
 COPLANAR_TOL = 1e-9
 #: RB needs the second singular value of the centred reference above this share of the first.
 COLLINEAR_TOL = 1e-6
+
+_EYE = np.eye(3)[:, :, None]
+
+
+def _markers_first(points: np.ndarray, reference: np.ndarray):
+    """(n_frames, n_markers, 3) points and (n_markers, 3) or (n_frames, n_markers, 3) reference
+    as (3, n_markers, n_frames) arrays."""
+    x = np.ascontiguousarray(np.transpose(points, (2, 1, 0)))
+    X = np.asarray(reference, dtype=np.float64)
+    X = X.T[:, :, None] if X.ndim == 2 else np.transpose(X, (2, 1, 0))
+    return x, np.broadcast_to(X, x.shape)
+
+
+def _centred_moments_cf(x: np.ndarray, X: np.ndarray):
+    """Eq. 20 on the visible subset, and the two sums of eqs. 22-23: x, X (3, n_markers, n)
+    -> A, B (3, 3, n), n_visible (n,)."""
+    visible = np.isfinite(x).all(0) & np.isfinite(X).all(0)  # (n_markers, n)
+    n_visible = visible.sum(0)
+    w = visible.astype(np.float64)
+    count = np.maximum(n_visible, 1)
+    x = np.where(visible, x, 0.0)
+    X = np.where(visible, X, 0.0)
+    dx = (x - x.sum(1, keepdims=True) / count) * w  # eq. 20
+    dX = (X - X.sum(1, keepdims=True) / count) * w
+    A = np.einsum("imn,jmn->ijn", dx, dX)
+    B = np.einsum("imn,jmn->ijn", dX, dX)
+    return A, B, n_visible
 
 
 def centred_moments(points: np.ndarray, reference: np.ndarray):
@@ -40,54 +69,53 @@ def centred_moments(points: np.ndarray, reference: np.ndarray):
     B : (n_frames, 3, 3) sum_i dX_i (x) dX_i.
     n_visible : (n_frames,) int, markers finite in both the frame and the reference.
     """
-    reference = np.broadcast_to(reference, points.shape)
-    visible = np.isfinite(points).all(-1) & np.isfinite(reference).all(-1)
-    w = visible.astype(np.float64)[..., None]
-    n_visible = visible.sum(-1)
-    x = np.where(visible[..., None], points, 0.0)
-    X = np.where(visible[..., None], reference, 0.0)
-    count = np.maximum(n_visible, 1)[:, None, None]
-    dx = (x - x.sum(-2, keepdims=True) / count) * w  # eq. 20
-    dX = (X - X.sum(-2, keepdims=True) / count) * w
-    A = np.einsum("fni,fnj->fij", dx, dX)
-    B = np.einsum("fni,fnj->fij", dX, dX)
-    return A, B, n_visible
+    A, B, n_visible = _centred_moments_cf(*_markers_first(points, reference))
+    return _last(A, 2), _last(B, 2), n_visible
 
 
-def symmetric_eigvals3(B: np.ndarray) -> np.ndarray:
-    """Eigenvalues of symmetric (..., 3, 3) matrices, largest first, in closed form: (..., 3).
+def _symmetric_eigvals3_cf(B: np.ndarray) -> np.ndarray:
+    """Eigenvalues of symmetric (3, 3, ...) matrices, largest first: (3, ...).
 
     The trigonometric solution of the characteristic cubic (Smith 1961).
     """
-    q = np.trace(B, axis1=-2, axis2=-1) / 3
-    p1 = B[..., 0, 1] ** 2 + B[..., 0, 2] ** 2 + B[..., 1, 2] ** 2
-    p2 = (
-        (B[..., 0, 0] - q) ** 2 + (B[..., 1, 1] - q) ** 2 + (B[..., 2, 2] - q) ** 2 + 2 * p1
-    )
+    q = (B[0, 0] + B[1, 1] + B[2, 2]) / 3
+    p1 = B[0, 1] ** 2 + B[0, 2] ** 2 + B[1, 2] ** 2
+    p2 = (B[0, 0] - q) ** 2 + (B[1, 1] - q) ** 2 + (B[2, 2] - q) ** 2 + 2 * p1
     p = np.sqrt(p2 / 6)
     with np.errstate(divide="ignore", invalid="ignore"):
-        Bn = (B - q[..., None, None] * np.eye(3)) / p[..., None, None]
-        r = np.clip(_det3(Bn) / 2, -1.0, 1.0)
+        r = np.clip(det3_cf((B - q * _EYE.reshape((3, 3) + (1,) * q.ndim)) / p) / 2, -1.0, 1.0)
     phi = np.arccos(np.where(p > 0, r, 1.0)) / 3
     l1 = q + 2 * p * np.cos(phi)
     l3 = q + 2 * p * np.cos(phi + 2 * np.pi / 3)
     l2 = 3 * q - l1 - l3
-    return np.stack([l1, l2, l3], axis=-1)
+    return np.stack([l1, l2, l3])
 
 
-def _inverse3(B: np.ndarray) -> np.ndarray:
-    """Inverse of (..., 3, 3) matrices by cofactors (callers pass only well-conditioned ones)."""
-    c = np.cross(B[..., 1, :], B[..., 2, :])
-    det = (B[..., 0, :] * c).sum(-1)
-    adj_t = np.stack([c, np.cross(B[..., 2, :], B[..., 0, :]), np.cross(B[..., 0, :], B[..., 1, :])], -2)
-    return np.swapaxes(adj_t, -1, -2) / det[..., None, None]
+def symmetric_eigvals3(B: np.ndarray) -> np.ndarray:
+    """Eigenvalues of symmetric (..., 3, 3) matrices, largest first, in closed form: (..., 3)."""
+    return _last(_symmetric_eigvals3_cf(np.ascontiguousarray(np.moveaxis(B, (-2, -1), (0, 1)))), 1)
+
+
+def _transpose_times(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """A^T B of (3, 3, n) matrices."""
+    return np.einsum("kin,kjn->ijn", A, B)
+
+
+def _inverse3_cf(B: np.ndarray) -> np.ndarray:
+    """Inverse of (3, 3, n) matrices by cofactors (callers pass only well-conditioned ones)."""
+    cof = np.empty_like(B)
+    for i in range(3):
+        for j in range(3):
+            i1, i2, j1, j2 = (i + 1) % 3, (i + 2) % 3, (j + 1) % 3, (j + 2) % 3
+            cof[j, i] = B[i1, j1] * B[i2, j2] - B[i1, j2] * B[i2, j1]  # the adjugate
+    return cof / det3_cf(B)
 
 
 def _rank2(A: np.ndarray) -> np.ndarray:
     """True where A's second singular value exceeds COLLINEAR_TOL times its first: the nearest
-    rotation to A is then unique (the present markers are not collinear)."""
-    eig = symmetric_eigvals3(np.swapaxes(A, -1, -2) @ A)
-    return eig[..., 1] > COLLINEAR_TOL**2 * eig[..., 0]
+    rotation to A is then unique (the present markers are not collinear). A (3, 3, n)."""
+    eig = _symmetric_eigvals3_cf(_transpose_times(A, A))
+    return eig[1] > COLLINEAR_TOL**2 * eig[0]
 
 
 def homogeneous_deformation(points: np.ndarray, reference: np.ndarray) -> dict[str, np.ndarray]:
@@ -110,21 +138,18 @@ def homogeneous_deformation(points: np.ndarray, reference: np.ndarray) -> dict[s
     R-bar is the polar rotation of F-bar; where det F-bar <= 0 (no proper polar rotation exists)
     it is the nearest proper rotation, U diag(1, 1, det(U V^T)) V^T.
     """
-    A, B, n_visible = centred_moments(points, reference)
-    eig = symmetric_eigvals3(B)
-    valid = (n_visible >= 4) & (eig[..., 2] > COPLANAR_TOL * eig[..., 0]) & _rank2(A)
-    B_safe = np.where(valid[:, None, None], B, np.eye(3))
-    F = A @ _inverse3(B_safe)  # eq. 22
-    C = np.swapaxes(F, -1, -2) @ F
-    E = (C - np.eye(3)) / 2  # eq. 9
-    E_norm = np.sqrt((E * E).sum((-2, -1)))  # eq. 14
-    q = nearest_rotation_quat(np.where(valid[:, None, None], F, np.eye(3)))
-    nan = np.nan
+    A, B, n_visible = _centred_moments_cf(*_markers_first(points, reference))
+    eig = _symmetric_eigvals3_cf(B)
+    valid = (n_visible >= 4) & (eig[2] > COPLANAR_TOL * eig[0]) & _rank2(A)
+    F = np.einsum("ikn,kjn->ijn", A, _inverse3_cf(np.where(valid, B, _EYE)))  # eq. 22
+    E = (_transpose_times(F, F) - _EYE) / 2  # eq. 9
+    E_norm = np.sqrt((E * E).sum((0, 1)))  # eq. 14
+    q = nearest_rotation_quat_cf(np.where(valid, F, _EYE))
     return {
-        "F": np.where(valid[:, None, None], F, nan),
-        "R": np.where(valid[:, None, None], matrix_from_quat(q), nan),
-        "q": np.where(valid[:, None], q, nan),
-        "E_norm": np.where(valid, E_norm, nan),
+        "F": _last(np.where(valid, F, np.nan), 2),
+        "R": _last(np.where(valid, matrix_from_quat_cf(q), np.nan), 2),
+        "q": np.where(valid, q, np.nan).T,
+        "E_norm": np.where(valid, E_norm, np.nan),
         "valid": valid,
     }
 
@@ -143,12 +168,12 @@ def rigid_body(points: np.ndarray, reference: np.ndarray) -> dict[str, np.ndarra
     least 3 visible markers that are collinear neither in the reference nor in the frame (the
     rotation is then unique). R and q are NaN where not valid.
     """
-    A, B, n_visible = centred_moments(points, reference)
-    eig = symmetric_eigvals3(B)  # squared singular values of the centred reference
-    valid = (n_visible >= 3) & (eig[..., 1] > COLLINEAR_TOL**2 * eig[..., 0]) & _rank2(A)
-    q = nearest_rotation_quat(np.where(valid[:, None, None], A, np.eye(3)))  # eq. 23
+    A, B, n_visible = _centred_moments_cf(*_markers_first(points, reference))
+    eig = _symmetric_eigvals3_cf(B)  # squared singular values of the centred reference
+    valid = (n_visible >= 3) & (eig[1] > COLLINEAR_TOL**2 * eig[0]) & _rank2(A)
+    q = nearest_rotation_quat_cf(np.where(valid, A, _EYE))  # eq. 23
     return {
-        "R": np.where(valid[:, None, None], matrix_from_quat(q), np.nan),
-        "q": np.where(valid[:, None], q, np.nan),
+        "R": _last(np.where(valid, matrix_from_quat_cf(q), np.nan), 2),
+        "q": np.where(valid, q, np.nan).T,
         "valid": valid,
     }
