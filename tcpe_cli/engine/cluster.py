@@ -13,8 +13,8 @@ import numpy as np
 
 from .groups import normalise, relative_rotation_norms, select_group
 from .lsq import homogeneous_deformation, rigid_body
-from .rotations import angle_about_axis_quat, karcher_mean_quat, matrix_from_quat
-from .tcpe import tcpe_kinematics, triangle_indices
+from .rotations import angle_about_axis_cf, angle_about_axis_quat, karcher_mean_cf, matrix_from_quat
+from .tcpe import kinematics_cf, triangle_indices
 
 __all__ = [
     "METHODS",
@@ -238,15 +238,15 @@ def _analyse_chunk(
     x, X, a3, triangles, y, Y, settings: EngineSettings, keep_tcpes: bool, start: int
 ) -> ClusterResult:
     n = x.shape[0]
-    # sec. 2.1: every TCPE's rotation and strain (eqs. 5-10, 14)
-    kin = tcpe_kinematics(x[:, triangles], X[triangles])
-    valid, E_norm = kin["valid"], kin["E_norm"]
-    n_valid = valid.sum(-1)
+    # sec. 2.1: every TCPE's rotation and strain (eqs. 5-10, 14); TCPEs first, frames last
+    kin = kinematics_cf(np.ascontiguousarray(x.transpose(2, 1, 0)), X.T, triangles)
+    valid, E_norm, q = kin["valid"], kin["E_norm"], kin["q"]
+    n_valid = valid.sum(0)
     enough = n_valid >= settings.min_group
     # sec. 2.2: relative rotations (eqs. 15-16)
-    dphi_norm = relative_rotation_norms(kin["R"], valid)
+    dphi_norm = relative_rotation_norms(q, valid)
     # sec. 2.3: normalised measures (eq. 17) and the groups
-    take_part = valid & enough[:, None]
+    take_part = valid & enough
     N_E = normalise(E_norm, take_part)
     N_dphi = normalise(dphi_norm, take_part)
     N_combined = (N_E + N_dphi) / 2
@@ -256,24 +256,24 @@ def _analyse_chunk(
         "E": select_group(N_E, take_part, settings.threshold, settings.min_group),
         "dphi": select_group(N_dphi, take_part, settings.threshold, settings.min_group),
     }
-    # the average rotation of each group (eqs. 18-19), all four at once
-    quaternions: dict[str, np.ndarray] = {}
+    # the average rotation of each group (eqs. 18-19), all four at once: every frame with an
+    # estimate is a set of each group, with all TCPEs as members, weighted 1 / (group size) or 0
+    frames = np.flatnonzero(enough)
+    members = np.stack([in_group[g][:, frames] for g in GROUPS], axis=1)  # (tcpes, groups, f)
+    weights = members / np.maximum(members.sum(0), 1)
+    q_members = np.where(take_part[:, frames], q[:, :, frames], 0.0)[:, :, None]
+    q_members = np.broadcast_to(q_members, (4,) + members.shape)
+    q_avg, ok = karcher_mean_cf(
+        q_members.reshape(4, len(triangles), -1), weights.reshape(len(triangles), -1),
+        tol=settings.tol, max_iter=settings.max_iter,
+    )  # fmt: skip
     converged = np.ones(n, dtype=bool)
-    members = np.stack([in_group[g] for g in GROUPS], axis=1)  # (n, groups, tcpes)
-    q_avg = np.full((n, len(GROUPS), 4), np.nan)
-    if enough.any():
-        q_safe = kin["q"][enough]
-        rows = np.flatnonzero(enough)[:, None]
-        # 'all' apart from the filtered groups, whose few members the mean packs together
-        for cols in (np.arange(1), np.arange(1, len(GROUPS))):
-            m = members[enough][:, cols]
-            q_members = np.broadcast_to(q_safe[:, None], m.shape + (4,))
-            q_avg[rows, cols], ok = karcher_mean_quat(
-                q_members, m, tol=settings.tol, max_iter=settings.max_iter
-            )
-            converged[enough] &= ok.all(-1)
+    converged[frames] = ok.reshape(len(GROUPS), -1).all(0)
+    quaternions: dict[str, np.ndarray] = {}
+    q_avg = q_avg.reshape(4, len(GROUPS), -1)
     for k, g in enumerate(GROUPS):
-        quaternions[g] = q_avg[:, k]
+        quaternions[g] = np.full((n, 4), np.nan)
+        quaternions[g][frames] = q_avg[:, k].T
     # sec. 2.4: the least-squares fits of the whole cluster (eqs. 22-23)
     hd = homogeneous_deformation(x, X)
     quaternions["HD"] = hd["q"]
@@ -286,7 +286,7 @@ def _analyse_chunk(
     dphi_deg = np.degrees(dphi_norm)
     group_size, E_max, dphi_max = {}, {}, {}
     for g, mask in in_group.items():
-        group_size[g] = mask.sum(-1)
+        group_size[g] = mask.sum(0)
         E_max[g] = _masked_max(E_norm, mask)
         dphi_max[g] = _masked_max(dphi_deg, mask)
     result = ClusterResult(
@@ -302,19 +302,19 @@ def _analyse_chunk(
         dphi_max=dphi_max,
         converged=converged,
     )
-    if keep_tcpes:
-        result.valid = valid
-        result.E_norm = E_norm
-        result.phi = np.degrees(angle_about_axis_quat(kin["q"], a3))
-        result.dphi_norm = dphi_deg
-        result.N_E, result.N_dphi, result.N_combined = N_E, N_dphi, N_combined
-        result.in_E, result.in_dphi = in_group["E"], in_group["dphi"]
-        result.in_combined = in_group["combined"]
+    if keep_tcpes:  # (n_frames, n_tcpes), as the outputs are
+        result.valid = valid.T
+        result.E_norm = E_norm.T
+        result.phi = np.degrees(angle_about_axis_cf(q, a3)).T
+        result.dphi_norm = dphi_deg.T
+        result.N_E, result.N_dphi, result.N_combined = N_E.T, N_dphi.T, N_combined.T
+        result.in_E, result.in_dphi = in_group["E"].T, in_group["dphi"].T
+        result.in_combined = in_group["combined"].T
     result.counts = frame_counts(result)
     return result
 
 
 def _masked_max(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Largest value of each frame's masked entries; NaN where none."""
-    out = np.where(mask, values, -np.inf).max(-1)
+    out = np.where(mask, values, -np.inf).max(0)
     return np.where(np.isfinite(out), out, np.nan)

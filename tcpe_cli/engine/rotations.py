@@ -283,6 +283,32 @@ def _adjugate4_cf(A: np.ndarray) -> list[list[np.ndarray]]:
 # --------------------------------------------------------------------------- Karcher mean
 
 
+def _top_eigenvector_psd(S: np.ndarray, *, max_iter: int = 12) -> np.ndarray:
+    """Unit top eigenvector (first component >= 0) of symmetric positive semi-definite 4x4
+    matrices, component first: (4, 4, ...) -> (4, ...).
+
+    For the chordal mean S = mean_i q_i q_i^T is nearly of rank one (the members are close), so
+    power iteration from S's column of largest diagonal entry converges to machine precision in a
+    few steps, each a 4x4 product per set. Sets that have not converged after ``max_iter`` steps
+    (the rare widely spread ones) take the closed form of ``top_eigenvector_cf``.
+    """
+    k = np.argmax(np.stack([S[i, i] for i in range(4)]), axis=0)
+    v = np.take_along_axis(S, k[None, None], axis=1)[:, 0]
+    v /= np.sqrt((v * v).sum(0))
+    for _ in range(max_iter):
+        u = np.einsum("ij...,j...->i...", S, v)
+        u /= np.sqrt((u * u).sum(0))
+        change = np.abs(u - v).max(0)
+        v = u
+        if change.max() <= 1e-15:
+            break
+    slow = np.flatnonzero((change > 1e-15).reshape(-1))
+    if slow.size:
+        Sf = S.reshape(4, 4, -1)[:, :, slow]
+        v.reshape(4, -1)[:, slow] = top_eigenvector_cf(4 * Sf - np.eye(4)[:, :, None])
+    return quat_canonical_cf(v)
+
+
 def karcher_mean_cf(
     q: np.ndarray, weights: np.ndarray, *, tol: float = 1e-12, max_iter: int = 100
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -307,15 +333,16 @@ def karcher_mean_cf(
     then the fixed point R <- R exp(mean_i log(R^T R_i)) (Sharf, Wolf & Rubin 2010), iterated
     only for the sets that have not converged. Sums over members add whole rows of sets.
     """
+    if q.shape[-1] == 0:
+        return np.empty((4, 0)), np.empty(0, dtype=bool)
     # chordal mean: sum_i tr(R^T R_i) = 4 q^T S q - 1 with S = mean_i q_i q_i^T, so the
-    # projection of sum_i R_i onto SO(3) is the top eigenvector of S (of traceless 4 S - I)
+    # projection of sum_i R_i onto SO(3) is the top eigenvector of S
     wq = q * weights
     S = np.empty((4, 4, q.shape[-1]))
     for i in range(4):
         for j in range(i, 4):
-            S[i, j] = S[j, i] = 4 * np.einsum("ns,ns->s", wq[i], q[j])
-        S[i, i] -= 1
-    q_avg = top_eigenvector_cf(S)
+            S[i, j] = S[j, i] = np.einsum("ns,ns->s", wq[i], q[j])
+    q_avg = _top_eigenvector_psd(S)
     converged = np.zeros(q_avg.shape[-1], dtype=bool)
     # a set that converges is recorded and left out; the arrays are packed again once half of
     # the sets in them are done
@@ -343,7 +370,7 @@ def _mean_log_of_relative(avg: np.ndarray, q: np.ndarray, weights: np.ndarray) -
     """sum_n weights_n log(conj(avg) q_n): (4, a), (4, n, a), (n, a) -> (3, a), rad.
 
     conj(p) q_n is the quaternion (c_n, v_n) of R_avg^T R_n, and its log is the rotation vector
-    f_n v_n with f_n = 2 atan2(|v_n|, c_n) / |v_n| (the sign of q_n chosen so that c_n >= 0).
+    f_n v_n with f_n = 2 arccos(c_n) / |v_n| (the sign of q_n chosen so that c_n >= 0).
     Because v_n = p_w q_n,vec - q_n,w p_vec - p_vec x q_n,vec is linear in q_n, the weighted sum
     of the logs is that same map applied to u = sum_n weights_n f_n q_n; per member only the
     scalar c_n = p . q_n is needed, and |v_n| = sqrt(1 - c_n^2).
@@ -353,11 +380,11 @@ def _mean_log_of_relative(avg: np.ndarray, q: np.ndarray, weights: np.ndarray) -
     sin_half = np.sqrt((1.0 - abs_c) * (1.0 + abs_c))
     # f is flat near |v| = 0 (its limit is 2 / c), so a floor on |v| changes nothing but 0 / 0
     np.maximum(sin_half, 1e-150, out=sin_half)
-    f = np.arctan2(sin_half, abs_c)
-    f *= 2.0
+    f = np.arccos(abs_c)  # = atan2(|v|, |c|), half the angle of R_avg^T R_n
     f /= sin_half
     np.copysign(f, c, out=f)  # log(-r) = log(r): the member's sign is taken as that of c
     f *= weights
+    f *= 2.0
     u = np.einsum("na,cna->ca", f, q)
     pw, pv, uw, uv = avg[0], avg[1:], u[0], u[1:]
     return pw * uv - uw * pv - np.cross(pv, uv, axis=0)
@@ -439,8 +466,12 @@ def angle_about_axis_cf(q: np.ndarray, a3: np.ndarray, *, tol: float = 1e-9) -> 
     m22 = 1 - 2 * (x * x + z * z)  # b2 . a2
     phi1 = np.arctan2(m21, m11)  # eq. 13
     phi2 = np.arctan2(-m12, m22)
-    phi1 = np.where(np.hypot(m11, m21) >= tol, phi1, phi2)
-    phi2 = np.where(np.hypot(m12, m22) >= tol, phi2, phi1)
+    # a vanishing projection takes the other's direction (at most one vanishes for a rotation)
+    vanishes_1 = m11 * m11 + m21 * m21 < tol * tol
+    vanishes_2 = m12 * m12 + m22 * m22 < tol * tol
+    if vanishes_1.any() or vanishes_2.any():
+        phi1 = np.where(vanishes_1, phi2, phi1)
+        phi2 = np.where(vanishes_2, phi1, phi2)
     return wrap_angle(phi1 + wrap_angle(phi2 - phi1) / 2)
 
 

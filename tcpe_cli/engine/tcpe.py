@@ -11,7 +11,7 @@ from itertools import combinations
 
 import numpy as np
 
-from .rotations import quat_from_matrix
+from .rotations import _last, quat_from_matrix_cf
 
 __all__ = [
     "DEGENERATE_TOL",
@@ -20,6 +20,7 @@ __all__ = [
     "deformation_gradients",
     "is_degenerate",
     "tcpe_kinematics",
+    "kinematics_cf",
 ]
 
 #: A triangle is degenerate where |d1 x d2| < DEGENERATE_TOL * (sum of its squared edge lengths).
@@ -64,38 +65,99 @@ def deformation_gradients(x_tri: np.ndarray, X_tri: np.ndarray) -> np.ndarray:
     )
 
 
-def _dot(a, b):
-    """a . b of component-first vectors: sequences of 3 arrays."""
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a . b of component-first vectors (3, ...)."""
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-def _cross(a, b):
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b of component-first vectors (3, ...)."""
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
-def _plane_frames(x_tri: np.ndarray, tol: float = DEGENERATE_TOL) -> dict:
+def _plane_frames(v0: np.ndarray, v1: np.ndarray, v2: np.ndarray, tol: float = DEGENERATE_TOL):
     """Orthonormal frame (e1, e2, e3) of each triangle's plane, e1 along d1 and e3 = d_3 of eq. 5,
     the triangle's coordinates in it (d1 -> (l1, 0), d2 -> (c2, h2)) and its validity.
 
-    Vectors are returned component first (three arrays of the batch shape): every operation then
+    The vertices and the vectors returned are component first, (3, ...): every operation then
     runs on contiguous arrays, which is what makes this fast.
     """
-    p = np.moveaxis(x_tri, (-2, -1), (0, 1))  # (vertex, coordinate, ...)
-    d1 = tuple(p[1, k] - p[0, k] for k in range(3))  # eq. 5
-    d2 = tuple(p[2, k] - p[0, k] for k in range(3))
+    d1 = v1 - v0  # eq. 5
+    d2 = v2 - v0
     n = _cross(d1, d2)
     l1 = np.sqrt(_dot(d1, d1))
     area2 = np.sqrt(_dot(n, n))  # d^{1/2} of eq. 5
-    d21 = tuple(b - a for a, b in zip(d1, d2))
+    d21 = d2 - d1
     edges = l1 * l1 + _dot(d2, d2) + _dot(d21, d21)
     valid = area2 >= tol * edges  # False for NaN too
     with np.errstate(divide="ignore", invalid="ignore"):
-        e1 = tuple(c / l1 for c in d1)
-        e3 = tuple(c / area2 for c in n)
+        e1 = d1 / l1
+        e3 = n / area2
         return {
             "e1": e1, "e2": _cross(e3, e1), "e3": e3, "l1": l1, "c2": _dot(d2, e1),
             "h2": area2 / l1, "valid": valid,
         }  # fmt: skip
+
+
+def is_degenerate(x_tri: np.ndarray, tol: float = DEGENERATE_TOL) -> np.ndarray:
+    """True where a triangle's area is negligible against its edges (or it holds a NaN): (...)."""
+    v = np.moveaxis(x_tri, (-2, -1), (0, 1))  # (vertex, coordinate, ...)
+    return ~_plane_frames(v[0], v[1], v[2], tol)["valid"]
+
+
+def kinematics_cf(x: np.ndarray, X: np.ndarray, triangles: np.ndarray) -> dict[str, np.ndarray]:
+    """Rotation and strain of each TCPE of a cluster, eqs. 5-10 and 14, in closed form.
+
+    Parameters
+    ----------
+    x : (3, n_markers, ...) ndarray, mm. Present positions, component first.
+    X : (3, n_markers) ndarray, mm. Reference positions.
+    triangles : (n_tcpes, 3) int ndarray, the markers of each TCPE.
+
+    Returns
+    -------
+    dict with ``R`` (3, 3, n_tcpes, ...), ``q`` (4, n_tcpes, ...) (w >= 0), ``E_norm``
+    (n_tcpes, ...) and ``valid`` (n_tcpes, ...), as in ``tcpe_kinematics``.
+    """
+    extra = (1,) * (x.ndim - 2)
+    return _kinematics(
+        [x[:, triangles[:, k]] for k in range(3)],
+        [X[:, triangles[:, k]].reshape((3, -1) + extra) for k in range(3)],  # once per TCPE
+    )
+
+
+def _kinematics(v: list[np.ndarray], V: list[np.ndarray]) -> dict[str, np.ndarray]:
+    """``kinematics_cf`` of triangles given by their vertices, present v and reference V, each
+    three (3, ...) arrays (broadcasting)."""
+    cur = _plane_frames(*v)
+    ref = _plane_frames(*V)
+    valid = cur["valid"] & ref["valid"]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # f = P Q^-1 with P, Q the upper-triangular coordinate matrices of the two triangles
+        f11 = cur["l1"] / ref["l1"]
+        f22 = cur["h2"] / ref["h2"]
+        f12 = (cur["c2"] - f11 * ref["c2"]) / ref["h2"]
+        # the polar angle theta = atan2(-f12, f11 + f22) of f, as its cosine and sine
+        radius = np.hypot(f11 + f22, f12)
+        c, s = (f11 + f22) / radius, -f12 / radius
+        # R = e1 (x) g1 + e2 (x) g2 + e3 (x) E3, g1 = c E1 - s E2, g2 = s E1 + c E2
+        E1, E2, E3 = ref["e1"], ref["e2"], ref["e3"]
+        g1 = c * E1 - s * E2
+        g2 = s * E1 + c * E2
+        R = (
+            cur["e1"][:, None] * g1[None]
+            + cur["e2"][:, None] * g2[None]
+            + cur["e3"][:, None] * E3[None]
+        )
+        # E = (f^T f - I) / 2 in the reference plane frame (eq. 9); the normal direction is 0
+        E11 = (f11 * f11 - 1) / 2
+        E12 = f11 * f12 / 2
+        E22 = (f12 * f12 + f22 * f22 - 1) / 2
+        E_norm = np.sqrt(E11 * E11 + 2 * E12 * E12 + E22 * E22)  # eq. 14
+    R[:, :, ~valid] = np.nan
+    E_norm[~valid] = np.nan
+    q = quat_from_matrix_cf(R)  # NaN where not valid
+    return {"R": R, "q": q, "E_norm": E_norm, "valid": valid}
 
 
 def tcpe_kinematics(x_tri: np.ndarray, X_tri: np.ndarray) -> dict[str, np.ndarray]:
@@ -104,8 +166,7 @@ def tcpe_kinematics(x_tri: np.ndarray, X_tri: np.ndarray) -> dict[str, np.ndarra
     Parameters
     ----------
     x_tri : (..., 3, 3) ndarray, mm. Present vertex positions.
-    X_tri : (..., 3, 3) ndarray, mm. Reference vertex positions (broadcast against x_tri, and
-        best given without the frames axis: its frames are computed once).
+    X_tri : (..., 3, 3) ndarray, mm. Reference vertex positions (broadcast against x_tri).
 
     Returns
     -------
@@ -125,34 +186,10 @@ def tcpe_kinematics(x_tri: np.ndarray, X_tri: np.ndarray) -> dict[str, np.ndarra
     (det f > 0 by construction), and C = F^T F has D_3 as eigenvector of eigenvalue 1, so
     ||E|| = ||(f^T f - I) / 2|| (eqs. 9, 14). Both equal the 3x3 polar decomposition of eq. 8-10.
     """
-    cur = _plane_frames(x_tri)
-    ref = _plane_frames(X_tri)  # once per triangle when X_tri has no frames axis
-    valid = cur["valid"] & ref["valid"]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # f = P Q^-1 with P, Q the upper-triangular coordinate matrices of the two triangles
-        f11 = cur["l1"] / ref["l1"]
-        f22 = cur["h2"] / ref["h2"]
-        f12 = (cur["c2"] - f11 * ref["c2"]) / ref["h2"]
-        theta = np.arctan2(-f12, f11 + f22)
-        c, s = np.cos(theta), np.sin(theta)
-        # R = e1 (x) g1 + e2 (x) g2 + e3 (x) E3, g1 = c E1 - s E2, g2 = s E1 + c E2
-        E1, E2, E3 = ref["e1"], ref["e2"], ref["e3"]
-        g = (
-            tuple(c * E1[k] - s * E2[k] for k in range(3)),
-            tuple(s * E1[k] + c * E2[k] for k in range(3)),
-            E3,
-        )
-        e = (cur["e1"], cur["e2"], cur["e3"])
-        R = np.empty(valid.shape + (3, 3))
-        for i in range(3):
-            for j in range(3):
-                R[..., i, j] = e[0][i] * g[0][j] + e[1][i] * g[1][j] + e[2][i] * g[2][j]
-        # E = (f^T f - I) / 2 in the reference plane frame (eq. 9); the normal direction is 0
-        E11 = (f11 * f11 - 1) / 2
-        E12 = f11 * f12 / 2
-        E22 = (f12 * f12 + f22 * f22 - 1) / 2
-        E_norm = np.sqrt(E11 * E11 + 2 * E12 * E12 + E22 * E22)  # eq. 14
-    R[~valid] = np.nan
-    E_norm[~valid] = np.nan
-    q = quat_from_matrix(R)  # NaN where not valid
-    return {"R": R, "q": q, "E_norm": E_norm, "valid": valid}
+    v = np.moveaxis(np.asarray(x_tri, dtype=np.float64), (-2, -1), (0, 1))
+    V = np.moveaxis(np.asarray(X_tri, dtype=np.float64), (-2, -1), (0, 1))
+    kin = _kinematics([v[k] for k in range(3)], [V[k] for k in range(3)])
+    return {
+        "R": _last(kin["R"], 2), "q": _last(kin["q"], 1), "E_norm": kin["E_norm"],
+        "valid": kin["valid"],
+    }  # fmt: skip
