@@ -3,8 +3,10 @@
 Run with ``make bench``. Prints a Markdown table for README.md, with the machine it ran on.
 Synthetic soft-tissue data: a cluster rotating about an axis while about half its markers move
 relative to the others by a smooth artefact of 8 % of the cluster's size, plus 0.2 mm noise.
-The per-frame reference implementation of the tests (tests/reference_tcpe.py) is timed on a few
-frames of the same data, in the same run, for the speed-up.
+The engine is timed in one thread and with its default of one thread per core (chunks of frames
+analysed at once), both in this one process. The per-frame reference implementation of the tests
+(tests/reference_tcpe.py) is timed on a few frames of the same data, in the same run, for the
+speed-up of the default engine.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from reference_tcpe import reference_frame  # noqa: E402
 
-from tcpe_cli.engine import analyse_cluster  # noqa: E402
+from tcpe_cli.engine import EngineSettings, analyse_cluster  # noqa: E402
 
 #: (markers, frames for the engine, frames for the reference, target frames/s)
 CASES = [(7, 60_000, 60, 25_000), (12, 6_000, 10, 1_000), (20, 600, 2, 50)]
@@ -70,19 +72,24 @@ def machine() -> str:
 
 
 def bench_engine(scale: float, repeat: int) -> None:
-    print("| markers | TCPEs | frames | engine frames/s | reference frames/s | speed-up "
-          "| target frames/s | met |")
-    print("|---|---|---|---|---|---|---|---|")
+    threads = os.cpu_count() or 1
+    print(f"| markers | TCPEs | frames | engine frames/s, 1 thread | engine frames/s, {threads} "
+          "threads | reference frames/s | speed-up | target frames/s | met |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for n, frames, ref_frames, target in CASES:
         frames = max(10, int(frames * scale))
         x, X, axis, y, Y = soft_tissue(n, frames)
-        t_engine = best_of(
-            lambda: analyse_cluster(x, X, axis, true_points=y, true_reference=Y), repeat)
+        fps = {}
+        for t in (1, threads):
+            settings = EngineSettings(threads=t)
+            fps[t] = frames / best_of(lambda: analyse_cluster(
+                x, X, axis, true_points=y, true_reference=Y, settings=settings), repeat)
         t_ref = best_of(lambda: [reference_frame(x[f], X, axis, y=y[f], Y=Y)
                                  for f in range(ref_frames)], 1)  # fmt: skip
-        fps, ref_fps = frames / t_engine, ref_frames / t_ref
-        print(f"| {n} | {n * (n - 1) * (n - 2) // 6} | {frames} | {fps:,.0f} | {ref_fps:.3g} "
-              f"| {fps / ref_fps:,.0f}x | {target:,} | {'yes' if fps >= target else 'no'} |")
+        ref_fps, best = ref_frames / t_ref, fps[threads]
+        print(f"| {n} | {n * (n - 1) * (n - 2) // 6} | {frames} | {fps[1]:,.0f} | {best:,.0f} "
+              f"| {ref_fps:.3g} | {best / ref_fps:,.0f}x | {target:,} "
+              f"| {'yes' if best >= target else 'no'} |")
 
 
 def bench_batch(sample: Path) -> None:

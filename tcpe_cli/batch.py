@@ -12,7 +12,7 @@ import multiprocessing
 import os
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from . import __version__
@@ -40,10 +40,19 @@ TRIAL_SUFFIXES = (".c3d", ".csv")
 
 @dataclass(frozen=True)
 class RunOptions:
-    """How outputs are made (the same for every file of a batch)."""
+    """How files are processed (the same for every file of a batch).
+
+    Attributes
+    ----------
+    plots : write the figures and the HTML page too.
+    parse_timeout : seconds a C3D file may take to parse.
+    threads : the engine's threads per trial (``EngineSettings.threads``); None means one per
+        core, shared out among a batch's worker processes.
+    """
 
     plots: bool = False
     parse_timeout: float = 60.0
+    threads: int | None = None
 
 
 @dataclass(frozen=True)
@@ -113,7 +122,7 @@ def process_file(
     with TriangleTableWriter(paths.triangles, trial.first_frame, metadata) as tri_writer:
         tri_writer.set_labels(labels)
         tr = analyse_trial(trial, settings, on_chunk=tri_writer.write, selection=selection,
-                           keep_tcpes=options.plots)  # fmt: skip
+                           keep_tcpes=options.plots, threads=options.threads)  # fmt: skip
     write_frames(tr, paths.frames, metadata)
     errors = trial_errors(tr, path.stem)
     report = table1([errors], path.stem)
@@ -271,12 +280,17 @@ def run_batch(
     if scheduler is not None:
         from .distributed import run_on_dask  # dask only when asked for
 
+        # a Dask worker runs as many tasks at once as it has threads
+        args = (settings, replace(options, threads=options.threads or 1))
         run_on_dask(scheduler, [(i, (i.path, i.out_dir) + args) for i in items], _work, finish)
     elif jobs == 1 or total <= 1:
         for item in items:
             finish(item, _work(item.path, item.out_dir, *args))
     else:
-        with ProcessPoolExecutor(max_workers=min(jobs, total), mp_context=_mp_context(),
+        workers = min(jobs, total)
+        threads = options.threads or max(1, (os.cpu_count() or 1) // workers)
+        args = (settings, replace(options, threads=threads))
+        with ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context(),
                                  initializer=exit_on_sigterm) as pool:  # fmt: skip
             futures: dict[Future, BatchItem] = {
                 pool.submit(_work, i.path, i.out_dir, *args): i for i in items

@@ -223,6 +223,7 @@ def analyse_trial(
     keep_tcpes: bool = False,
     on_chunk: Callable[[ClusterResult], None] | None = None,
     selection: Selection | None = None,
+    threads: int | None = None,
 ) -> TrialResult:
     """Run the engine over a trial with the settings' selections.
 
@@ -235,6 +236,7 @@ def analyse_trial(
     on_chunk : called with each chunk's ClusterResult, per-TCPE arrays included, in frame order:
         how the per-TCPE table is streamed to disk.
     selection : the result of ``select(trial, settings)`` when the caller already has it.
+    threads : the engine's threads (``EngineSettings.threads``); None means one per core.
 
     Returns
     -------
@@ -252,7 +254,8 @@ def analyse_trial(
     want_tcpes = keep_tcpes or on_chunk is not None
     for chunk in iter_chunks(
         points, reference, selection.axis, true_points=true_points,
-        true_reference=true_reference, settings=settings.engine(), keep_tcpes=want_tcpes,
+        true_reference=true_reference, settings=replace(settings.engine(), threads=threads),
+        keep_tcpes=want_tcpes,
     ):  # fmt: skip
         if on_chunk is not None:
             on_chunk(chunk)

@@ -458,3 +458,39 @@ def test_property_marker_order_does_not_matter(seed, n_markers, data):
         d = np.asarray(b.angles[method])[keep] - np.asarray(a.angles[method])[keep]
         np.testing.assert_allclose(wrapped_deg(np.nan_to_num(d)), 0, atol=1e-9, err_msg=method)
     np.testing.assert_allclose(b.E_HD, a.E_HD, atol=1e-9)
+
+
+# --------------------------------------------------------------------------- chunks and threads
+
+
+def _all_outputs(res):
+    out = {f"angle {m}": a for m, a in res.angles.items()}
+    out.update({f"q {m}": q for m, q in res.quaternions.items()})
+    for name in ("E_norm", "phi", "dphi_norm", "N_combined", "in_combined", "in_E", "in_dphi"):
+        out[name] = getattr(res, name)
+    return out
+
+
+def test_chunks_and_threads_do_not_change_the_result():
+    """Every frame is computed alone: chunk boundaries move results by rounding only, and
+    analysing the chunks in threads gives bit-for-bit the result of one thread."""
+    trial = make_soft_tissue_trial(np.random.default_rng(11), 6, 700)
+    args = (trial.points, trial.reference, trial.axis)
+    kw = {"true_points": trial.true_points, "true_reference": trial.true_reference}
+    whole = analyse_cluster(*args, **kw, settings=EngineSettings(threads=1))
+    small = 20 * 64 * 20  # 20 frames a chunk for the 20 TCPEs of 6 markers
+    one = analyse_cluster(*args, **kw, settings=EngineSettings(chunk_elements=small, threads=1))
+    three = analyse_cluster(*args, **kw, settings=EngineSettings(chunk_elements=small, threads=3))
+    assert EngineSettings(chunk_elements=small).chunk_frames(20) == 20
+    for name, value in _all_outputs(one).items():
+        np.testing.assert_array_equal(_all_outputs(three)[name], value, err_msg=name)
+        if value.dtype == bool:
+            np.testing.assert_array_equal(_all_outputs(whole)[name], value, err_msg=name)
+        else:
+            np.testing.assert_allclose(_all_outputs(whole)[name], value, atol=1e-10, err_msg=name)
+    assert one.counts == whole.counts == three.counts
+
+
+def test_threads_must_be_positive():
+    with pytest.raises(ValueError, match="threads must be at least 1"):
+        EngineSettings(threads=0)

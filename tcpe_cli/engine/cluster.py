@@ -6,7 +6,10 @@ does not grow with the trial's length; ``analyse_cluster`` gathers them into one
 
 from __future__ import annotations
 
+import os
+from collections import deque
 from collections.abc import Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -50,6 +53,8 @@ class EngineSettings:
     max_iter : Karcher iterations at most.
     chunk_elements : working-memory budget of one chunk, in float64 elements of its largest
         pairwise array (about 8 bytes each); sets how many frames are processed at once.
+    threads : chunks analysed at once, each in a thread (numpy releases the GIL in its loops);
+        None means one per core. The results do not depend on it: every chunk is computed alone.
     """
 
     threshold: float = 0.1
@@ -57,15 +62,19 @@ class EngineSettings:
     tol: float = 1e-12
     max_iter: int = 100
     chunk_elements: int = 2_000_000
+    threads: int | None = None
 
     def __post_init__(self) -> None:
         if not 0 <= self.threshold <= 1:
             raise ValueError(f"threshold must be in [0, 1], got {self.threshold}")
         if self.min_group < 1:
             raise ValueError(f"min_group must be at least 1, got {self.min_group}")
+        if self.threads is not None and self.threads < 1:
+            raise ValueError(f"threads must be at least 1, got {self.threads}")
 
     def chunk_frames(self, n_tcpes: int) -> int:
-        per_frame = 64 * n_tcpes  # the per-TCPE arrays and a block of relative rotations
+        # the per-TCPE arrays, and the (n_tcpes, n_tcpes) table of relative rotations
+        per_frame = max(64 * n_tcpes, n_tcpes * n_tcpes)
         return max(1, min(8192, self.chunk_elements // max(per_frame, 1)))
 
 
@@ -177,13 +186,29 @@ def iter_chunks(
     axis = axis / np.linalg.norm(axis)
     triangles = triangle_indices(n_markers)
     step = settings.chunk_frames(len(triangles))
-    for start in range(0, n_frames, step):
+
+    def chunk(start: int) -> ClusterResult:
         stop = min(start + step, n_frames)
         true_chunk = None if true_points is None else true_points[start:stop]
-        yield _analyse_chunk(
+        return _analyse_chunk(
             points[start:stop], reference, axis, triangles, true_chunk, true_reference,
             settings, keep_tcpes, start,
         )  # fmt: skip
+
+    starts = range(0, n_frames, step)
+    threads = min(settings.threads or os.cpu_count() or 1, len(starts))
+    if threads <= 1:
+        yield from map(chunk, starts)
+        return
+    # in frame order, with at most two chunks per thread in flight, so memory stays bounded
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        pending: deque[Future] = deque()
+        for start in starts:
+            if len(pending) == 2 * threads:
+                yield pending.popleft().result()
+            pending.append(pool.submit(chunk, start))
+        while pending:
+            yield pending.popleft().result()
 
 
 def analyse_cluster(

@@ -22,7 +22,7 @@ def relative_rotation_norms(q: np.ndarray, valid: np.ndarray) -> np.ndarray:
     dphi_I/J = 2 arccos|q_I . q_J|: every frame's table of dot products is one small matrix
     product (frames, TCPEs, 4) @ (frames, 4, TCPEs).
     """
-    n_tcpes, n_frames = valid.shape
+    n_tcpes = valid.shape[0]
     Q = np.ascontiguousarray(np.where(valid, q, 0.0).transpose(2, 1, 0))  # (frames, tcpes, 4)
     c = Q @ np.swapaxes(Q, -1, -2)  # q_I . q_J
     np.abs(c, out=c)

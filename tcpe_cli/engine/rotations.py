@@ -214,10 +214,10 @@ def top_eigenvector_cf(K: np.ndarray, *, max_iter: int = 60) -> np.ndarray:
     (monotone for a polynomial with real roots), then the eigenvector as the column of
     adj(K - l I) = c v v^T with the largest diagonal entry.
     """
-    K2 = [[sum(K[i, k] * K[k, j] for k in range(4)) for j in range(4)] for i in range(4)]
-    p2 = K2[0][0] + K2[1][1] + K2[2][2] + K2[3][3]
-    p3 = sum(K2[i][j] * K[i, j] for i in range(4) for j in range(4))
-    p4 = sum(K2[i][j] * K2[i][j] for i in range(4) for j in range(4))
+    K2 = np.einsum("ik...,kj...->ij...", K, K)
+    p2 = K2[0, 0] + K2[1, 1] + K2[2, 2] + K2[3, 3]
+    p3 = np.einsum("ij...,ij...->...", K2, K)
+    p4 = np.einsum("ij...,ij...->...", K2, K2)
     # det(K - l I) = l^4 + c2 l^2 + c1 l + c0 for traceless K (Newton's identities).
     c2, c1, c0 = -p2 / 2, -p3 / 3, (p2 * p2 - 2 * p4) / 8
     lam = np.sqrt(p2)  # >= the largest eigenvalue: the squared eigenvalues sum to p2

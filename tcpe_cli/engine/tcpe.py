@@ -39,11 +39,6 @@ def directors(x_tri: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return d1, d2, np.cross(d1, d2)
 
 
-def is_degenerate(x_tri: np.ndarray, tol: float = DEGENERATE_TOL) -> np.ndarray:
-    """True where a triangle's area is negligible against its edges (or it holds a NaN): (...)."""
-    return ~_plane_frames(x_tri, tol)["valid"]
-
-
 def deformation_gradients(x_tri: np.ndarray, X_tri: np.ndarray) -> np.ndarray:
     """Eqs. 5-7: F = d_i (x) D^i of each triangle: (..., 3, 3) -> (..., 3, 3).
 
@@ -72,7 +67,9 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b of component-first vectors (3, ...)."""
-    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    return np.stack(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
 
 
 def _plane_frames(v0: np.ndarray, v1: np.ndarray, v2: np.ndarray, tol: float = DEGENERATE_TOL):
