@@ -73,8 +73,7 @@ class EngineSettings:
             raise ValueError(f"threads must be at least 1, got {self.threads}")
 
     def chunk_frames(self, n_tcpes: int) -> int:
-        # the per-TCPE arrays, and the (n_tcpes, n_tcpes) table of relative rotations
-        per_frame = max(64 * n_tcpes, n_tcpes * n_tcpes)
+        per_frame = 64 * n_tcpes  # the per-TCPE arrays and a block of relative rotations
         return max(1, min(8192, self.chunk_elements // max(per_frame, 1)))
 
 

@@ -12,28 +12,40 @@ import numpy as np
 __all__ = ["relative_rotation_norms", "normalise", "select_group"]
 
 
-def relative_rotation_norms(q: np.ndarray, valid: np.ndarray) -> np.ndarray:
+def relative_rotation_norms(
+    q: np.ndarray, valid: np.ndarray, *, block_elements: int = 1 << 20
+) -> np.ndarray:
     """||dphi||_I of eq. 16, rad: q (4, n_tcpes, n_frames) quaternions, valid (n_tcpes, n_frames).
 
     dphi_I/J = arccos((tr(R_I R_J^T) - 1) / 2) (eq. 15) for every valid pair; N_tri is the number
     of valid TCPEs of the frame; the norm is NaN for invalid TCPEs and where N_tri < 2.
 
     With unit quaternions, (tr(R_I R_J^T) - 1) / 2 = 2 (q_I . q_J)^2 - 1, so eq. 15 is
-    dphi_I/J = 2 arccos|q_I . q_J|: every frame's table of dot products is one small matrix
-    product (frames, TCPEs, 4) @ (frames, 4, TCPEs).
+    dphi_I/J = 2 arccos|q_I . q_J|, and a frame's dot products are one small matrix product.
+    The pairs are taken in blocks of rows I (a loop over blocks, not over TCPEs): each block is
+    the dot products of rows [a, b) with the TCPEs J >= a, about ``block_elements`` entries, so
+    the work stays in cache and no (n_frames, n_tcpes, n_tcpes) array of a large cluster is made.
+    A pair with both TCPEs in the block adds to both row sums; a pair (I, J >= b) is computed
+    once and added to the sums of I and of J (dphi is symmetric). A small cluster is one block.
     """
-    n_tcpes = valid.shape[0]
+    n_tcpes, n_frames = valid.shape
     Q = np.ascontiguousarray(np.where(valid, q, 0.0).transpose(2, 1, 0))  # (frames, tcpes, 4)
-    c = Q @ np.swapaxes(Q, -1, -2)  # q_I . q_J
-    np.abs(c, out=c)
-    np.minimum(c, 1.0, out=c)
-    diagonal = np.arange(n_tcpes)
-    c[:, diagonal, diagonal] = 1.0  # dphi_I/I = 0 exactly
-    half = np.arccos(c, out=c)  # dphi / 2, eq. 15
-    if valid.all():
-        sums = half.sum(-1)
-    else:  # leave out the pairs with an invalid J (the invalid I are NaN below)
-        sums = (half @ valid.T[..., None].astype(np.float64))[..., 0]
+    ok = valid.T
+    partial = not ok.all()
+    sums = np.zeros((n_frames, n_tcpes))
+    rows = max(64, block_elements // max(1, n_frames * n_tcpes))
+    for a in range(0, n_tcpes, rows):
+        b = min(a + rows, n_tcpes)
+        c = Q[:, a:b] @ np.swapaxes(Q[:, a:], -1, -2)  # q_I . q_J for I in [a, b), J >= a
+        np.abs(c, out=c)
+        np.minimum(c, 1.0, out=c)
+        diagonal = np.arange(b - a)
+        c[:, diagonal, diagonal] = 1.0  # dphi_I/I = 0 exactly
+        half = np.arccos(c, out=c)  # dphi / 2, eq. 15
+        if partial:
+            half *= ok[:, a:b, None] & ok[:, None, a:]
+        sums[:, a:b] += half.sum(-1)
+        sums[:, b:] += half[:, :, b - a :].sum(-2)
     n_tri = valid.sum(0)
     with np.errstate(divide="ignore", invalid="ignore"):
         norms = 2 * sums.T / (n_tri - 1)  # eq. 16
