@@ -375,7 +375,7 @@ def _mean_log_of_relative(avg: np.ndarray, q: np.ndarray, weights: np.ndarray) -
     of the logs is that same map applied to u = sum_n weights_n f_n q_n; per member only the
     scalar c_n = p . q_n is needed, and |v_n| = sqrt(1 - c_n^2).
     """
-    c = avg[0] * q[0] + avg[1] * q[1] + avg[2] * q[2] + avg[3] * q[3]  # (n, a)
+    c = np.einsum("cna,ca->na", q, avg)  # avg . q_n
     abs_c = np.minimum(np.abs(c), 1.0)
     sin_half = np.sqrt((1.0 - abs_c) * (1.0 + abs_c))
     # f is flat near |v| = 0 (its limit is 2 / c), so a floor on |v| changes nothing but 0 / 0
