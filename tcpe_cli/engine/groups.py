@@ -13,7 +13,7 @@ __all__ = ["relative_rotation_norms", "normalise", "select_group"]
 
 
 def relative_rotation_norms(
-    q: np.ndarray, valid: np.ndarray, *, block_elements: int = 1 << 20
+    q: np.ndarray, valid: np.ndarray, *, block_elements: int = 1 << 16
 ) -> np.ndarray:
     """||dphi||_I of eq. 16, rad: q (4, n_tcpes, n_frames) quaternions, valid (n_tcpes, n_frames).
 
@@ -22,30 +22,33 @@ def relative_rotation_norms(
 
     With unit quaternions, (tr(R_I R_J^T) - 1) / 2 = 2 (q_I . q_J)^2 - 1, so eq. 15 is
     dphi_I/J = 2 arccos|q_I . q_J|, and a frame's dot products are one small matrix product.
-    The pairs are taken in blocks of rows I (a loop over blocks, not over TCPEs): each block is
-    the dot products of rows [a, b) with the TCPEs J >= a, about ``block_elements`` entries, so
-    the work stays in cache and no (n_frames, n_tcpes, n_tcpes) array of a large cluster is made.
-    A pair with both TCPEs in the block adds to both row sums; a pair (I, J >= b) is computed
-    once and added to the sums of I and of J (dphi is symmetric). A small cluster is one block.
+    The work is done in blocks of frames and of rows I (a loop over blocks, not over frames or
+    TCPEs): each block is the dot products of rows [a, b) with the TCPEs J >= a, about
+    ``block_elements`` entries, so that it stays in cache. A pair with both TCPEs in the block
+    adds to both row sums; a pair (I, J >= b) is computed once and added to the sums of I and of
+    J (dphi is symmetric). A cluster of up to 64 TCPEs is one block of rows.
     """
     n_tcpes, n_frames = valid.shape
     Q = np.ascontiguousarray(np.where(valid, q, 0.0).transpose(2, 1, 0))  # (frames, tcpes, 4)
     ok = valid.T
     partial = not ok.all()
     sums = np.zeros((n_frames, n_tcpes))
-    rows = max(64, block_elements // max(1, n_frames * n_tcpes))
-    for a in range(0, n_tcpes, rows):
-        b = min(a + rows, n_tcpes)
-        c = Q[:, a:b] @ np.swapaxes(Q[:, a:], -1, -2)  # q_I . q_J for I in [a, b), J >= a
-        np.abs(c, out=c)
-        np.minimum(c, 1.0, out=c)
-        diagonal = np.arange(b - a)
-        c[:, diagonal, diagonal] = 1.0  # dphi_I/I = 0 exactly
-        half = np.arccos(c, out=c)  # dphi / 2, eq. 15
-        if partial:
-            half *= ok[:, a:b, None] & ok[:, None, a:]
-        sums[:, a:b] += half.sum(-1)
-        sums[:, b:] += half[:, :, b - a :].sum(-2)
+    rows = min(n_tcpes, 64)
+    frames = max(1, block_elements // (rows * n_tcpes))
+    for f in range(0, n_frames, frames):
+        g = slice(f, f + frames)
+        for a in range(0, n_tcpes, rows):
+            b = min(a + rows, n_tcpes)
+            c = Q[g, a:b] @ np.swapaxes(Q[g, a:], -1, -2)  # q_I . q_J, I in [a, b), J >= a
+            np.abs(c, out=c)
+            np.minimum(c, 1.0, out=c)
+            diagonal = np.arange(b - a)
+            c[:, diagonal, diagonal] = 1.0  # dphi_I/I = 0 exactly
+            half = np.arccos(c, out=c)  # dphi / 2, eq. 15
+            if partial:
+                half *= ok[g, a:b, None] & ok[g, None, a:]
+            sums[g, a:b] += half.sum(-1)
+            sums[g, b:] += half[:, :, b - a :].sum(-2)
     n_tri = valid.sum(0)
     with np.errstate(divide="ignore", invalid="ignore"):
         norms = 2 * sums.T / (n_tri - 1)  # eq. 16
