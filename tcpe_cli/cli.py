@@ -67,6 +67,12 @@ MinGroupOpt = Annotated[int, typer.Option("--min-group", help="The least number 
 DeformableOpt = Annotated[float, typer.Option("--deformable-strain", help="A frame is deformable where ||E||_HD exceeds this.")]
 TimeoutOpt = Annotated[float, typer.Option("--parse-timeout", help="Seconds the C3D parser may take per file.")]
 OutOpt = Annotated[Optional[Path], typer.Option("--out", help="Output folder.")]
+ThreadsOpt = Annotated[Optional[int], typer.Option("--threads", help="Engine threads per trial (default: one per core, shared among a batch's workers).")]
+
+
+def _check_threads(threads: int | None) -> None:
+    if threads is not None and threads < 1:
+        raise SettingsError(f"--threads must be at least 1, got {threads}")
 
 
 def _settings(axis, reference, cluster, ref_frame, threshold, min_group, deformable):
@@ -115,6 +121,7 @@ def run(
     out: OutOpt = None,
     plots: Annotated[bool, typer.Option("--plots/--no-plots", help="Write the figures and the HTML report.")] = True,
     parse_timeout: TimeoutOpt = 60.0,
+    threads: ThreadsOpt = None,
 ) -> None:
     """Analyse one trial; write its Parquet tables and report; print its Table 1."""
     from .batch import RunOptions, process_file
@@ -122,7 +129,9 @@ def run(
     try:
         settings = _settings(axis, reference, cluster, ref_frame, threshold, min_group,
                              deformable_strain)  # fmt: skip
-        errors, report = process_file(file, out, settings, RunOptions(plots, parse_timeout))
+        _check_threads(threads)
+        errors, report = process_file(file, out, settings,
+                                      RunOptions(plots, parse_timeout, threads))  # fmt: skip
     except (SelectionError, SettingsError) as exc:
         raise _fail(f"{file}: {exc}", 2) from None
     except TcpeError as exc:
@@ -162,6 +171,7 @@ def batch(
     parse_timeout: TimeoutOpt = 60.0,
     compare_paper: Annotated[bool, typer.Option("--compare-paper", help="Print the paper's Table 1 beside the pooled one.")] = False,
     scheduler: Annotated[Optional[str], typer.Option("--scheduler", help="Run on an existing Dask cluster: its scheduler's address (tcp://host:8786).")] = None,
+    threads: ThreadsOpt = None,
 ) -> None:
     """Analyse many trials in parallel with the same settings; write a pooled report."""
     from .batch import RunOptions, run_batch
@@ -169,6 +179,7 @@ def batch(
     try:
         settings = _settings(axis, reference, cluster, ref_frame, threshold, min_group,
                              deformable_strain)  # fmt: skip
+        _check_threads(threads)
     except TcpeError as exc:
         raise _fail(exc, 2) from None
     if jobs is not None and jobs < 1:
@@ -176,7 +187,7 @@ def batch(
     try:
         result = _with_progress(
             lambda progress: run_batch(paths, settings, out=out, jobs=jobs,
-                                       options=RunOptions(plots, parse_timeout), progress=progress,
+                                       options=RunOptions(plots, parse_timeout, threads), progress=progress,
                                        scheduler=scheduler)
         )  # fmt: skip
     except (InputFileError, SettingsError, OutputError) as exc:

@@ -87,6 +87,22 @@ def test_usage_errors_exit_2_with_one_line(trials, tmp_path):
     assert not list(tmp_path.iterdir())
 
 
+def test_threads_give_the_same_outputs_and_must_be_positive(trials, tmp_path):
+    for threads in (1, 3):
+        result = invoke("run", trials / "short.c3d", "--out", tmp_path / str(threads),
+                        "--no-plots", "--threads", threads)  # fmt: skip
+        assert result.exit_code == 0, result.output
+    for name in ("short.tcpe.parquet", "short.tcpe-triangles.parquet"):
+        a = pq.read_table(tmp_path / "1" / name).to_pandas()
+        b = pq.read_table(tmp_path / "3" / name).to_pandas()
+        assert a.equals(b), name
+    for command in ("run", "batch"):
+        result = invoke(command, trials / "short.c3d", "--out", tmp_path / "bad", "--threads", 0)
+        assert result.exit_code == 2
+        assert "--threads must be at least 1, got 0" in result.output
+    assert not (tmp_path / "bad").exists()
+
+
 def test_missing_file_exits_1(tmp_path):
     result = invoke("run", tmp_path / "nope.c3d")
     assert result.exit_code == 1
