@@ -18,7 +18,14 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from tcpe_cli.engine import EngineSettings, analyse_cluster
-from tcpe_cli.engine.rotations import angle_about_axis, karcher_mean
+from tcpe_cli.engine.lsq import symmetric_eigvals3
+from tcpe_cli.engine.rotations import (
+    _top_eigenvector_psd,
+    angle_about_axis,
+    karcher_mean,
+    karcher_mean_quat,
+    nearest_rotation_quat,
+)
 from tcpe_cli.engine.tcpe import deformation_gradients, tcpe_kinematics
 
 #: TCPE_HYPOTHESIS_EXAMPLES=500 for a longer search than the default run's
@@ -494,3 +501,86 @@ def test_chunks_and_threads_do_not_change_the_result():
 def test_threads_must_be_positive():
     with pytest.raises(ValueError, match="threads must be at least 1"):
         EngineSettings(threads=0)
+
+
+# --------------------------------------------------------------------------- hard numerics
+# Each of these once failed: found by an independent review of the engine against the reference.
+
+
+def _angle_between_quats(p, q):
+    return np.degrees((Rotation.from_quat(p, scalar_first=True)
+                       * Rotation.from_quat(q, scalar_first=True).inv()).magnitude())  # fmt: skip
+
+
+def test_karcher_mean_of_nearly_equal_rotations():
+    """Members that equal the mean to rounding (|q_avg . q| = 1) keep their weight: the mean of
+    rotations spread by 1e-9 to 1e-7 rad is exact and converges."""
+    rng = np.random.default_rng(1)
+    base = Rotation.from_rotvec([0.3, -0.2, 0.5])
+    for _ in range(50):
+        rots = base * Rotation.from_rotvec(rng.normal(size=(6, 3)) * 10 ** rng.uniform(-9, -7))
+        q_avg, ok = karcher_mean_quat(rots.as_quat(scalar_first=True)[None], np.ones((1, 6), bool))
+        exact = base * Rotation.from_rotvec((base.inv() * rots).as_rotvec().mean(0))
+        assert ok[0]
+        assert _angle_between_quats(q_avg[0], exact.as_quat(scalar_first=True)) < 1e-12
+    # a spread set with one member 1e-8 rad from the mean
+    A = Rotation.from_rotvec([0.4, 0.1, -0.3])
+    rots = A * Rotation.from_rotvec([[0.01, 0, 0], [-0.01, 0, 0], [0, 1e-8, 0]])
+    q_avg, ok = karcher_mean_quat(rots.as_quat(scalar_first=True)[None], np.ones((1, 3), bool))
+    R_ref, ok_ref, _ = ref.karcher_mean(list(rots.as_matrix()))
+    assert ok[0] and ok_ref
+    assert _angle_between_quats(q_avg[0], ref.quaternion(R_ref)) < 1e-12
+
+
+def test_nearly_rigid_cluster_converges_everywhere():
+    rng = np.random.default_rng(5)
+    points, X, _ = rigid_trial(rng, 6, 40)
+    points = points + rng.normal(scale=1e-6, size=points.shape)
+    res = analyse_cluster(points, X, [0, 0, 1.0])
+    assert res.converged.all() and res.counts["not_converged"] == 0
+
+
+def test_chordal_start_is_the_top_eigenvector_even_from_another_eigenvector():
+    """The power iteration's start column can be another eigenvector of S; it must not stop."""
+    s = np.sqrt(0.5)
+    q = np.array([[s, s, 0, 0]] * 8 + [[0, 0, 1.0, 0]] * 7 + [[s, -s, 0, 0]] * 5)
+    S = np.einsum("ni,nj->ij", q, q)[:, :, None] / len(q)  # eigenvalues 0.40, 0.35, 0.25, 0
+    top = _top_eigenvector_psd(S)[:, 0]
+    assert abs(abs(top @ np.linalg.eigh(S[:, :, 0])[1][:, -1]) - 1) < 1e-12
+
+
+@pytest.mark.parametrize("rank", [1, 2])
+def test_psd_eigenvalues_of_singular_matrices(rank):
+    """The small eigenvalues of a rank-deficient matrix stay at rounding level, so that the rank
+    tests of RB and HD (ratios of 1e-12 and 1e-9) can see the deficiency."""
+    rng = np.random.default_rng(rank)
+    V = rng.normal(size=(500, 3, rank)) * 10 ** rng.uniform(-3, 4, size=(500, 1, 1))
+    B = V @ np.swapaxes(V, -1, -2)
+    eig = symmetric_eigvals3(B)
+    np.testing.assert_allclose(eig[:, :rank], np.linalg.eigvalsh(B)[:, ::-1][:, :rank], rtol=1e-7)
+    assert np.all(eig[:, rank:] <= 1e-14 * eig[:, :1])
+
+
+def test_collinear_and_coplanar_clusters_have_no_rb_or_hd():
+    rng = np.random.default_rng(3)
+    for _ in range(100):
+        direction = rng.normal(size=3)
+        X = rng.uniform(-50, 50, size=(5, 1)) * direction + rng.normal(size=3) * 100
+        res = analyse_cluster(X[None] + 1.0, X, [0, 0, 1.0])
+        assert np.isnan(res.angles["RB"]).all() and np.isnan(res.angles["HD"]).all()
+        plane = rng.normal(size=(2, 3))
+        X = rng.uniform(-50, 50, size=(6, 2)) @ plane
+        res = analyse_cluster(X[None] + 1.0, X, [0, 0, 1.0])
+        assert np.isnan(res.angles["HD"]).all()
+
+
+@pytest.mark.parametrize("s2", [1e-2, 1e-4, 1e-6, 1e-8])
+def test_nearest_rotation_of_nearly_rank_one_matrices(s2):
+    """Where Horn's closed form cannot separate its top eigenvalues, the SVD takes over."""
+    rng = np.random.default_rng(8)
+    U, V = Rotation.random(2 * 100, random_state=rng).as_matrix().reshape(2, 100, 3, 3)
+    scale = 10 ** rng.uniform(-3, 5, size=(100, 1, 1))
+    M = U @ np.diag([1.0, s2, s2 / 2]) @ np.swapaxes(V, -1, -2) * scale
+    q = nearest_rotation_quat(M)
+    expected = [ref.quaternion(ref.proper_rotation_from_svd(m)) for m in M]
+    assert max(_angle_between_quats(a, b) for a, b in zip(q, expected)) < 1e-9

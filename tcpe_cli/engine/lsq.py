@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rotations import _last, det3_cf, matrix_from_quat_cf, nearest_rotation_quat_cf
+from .rotations import _last, det3_cf, matrix_from_quat_cf, nearest_rotation_quat_cf, psd_eigvals3_cf
 
 __all__ = [
     "COPLANAR_TOL",
@@ -73,27 +73,10 @@ def centred_moments(points: np.ndarray, reference: np.ndarray):
     return _last(A, 2), _last(B, 2), n_visible
 
 
-def _symmetric_eigvals3_cf(B: np.ndarray) -> np.ndarray:
-    """Eigenvalues of symmetric (3, 3, ...) matrices, largest first: (3, ...).
-
-    The trigonometric solution of the characteristic cubic (Smith 1961).
-    """
-    q = (B[0, 0] + B[1, 1] + B[2, 2]) / 3
-    p1 = B[0, 1] ** 2 + B[0, 2] ** 2 + B[1, 2] ** 2
-    p2 = (B[0, 0] - q) ** 2 + (B[1, 1] - q) ** 2 + (B[2, 2] - q) ** 2 + 2 * p1
-    p = np.sqrt(p2 / 6)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = np.clip(det3_cf((B - q * _EYE.reshape((3, 3) + (1,) * q.ndim)) / p) / 2, -1.0, 1.0)
-    phi = np.arccos(np.where(p > 0, r, 1.0)) / 3
-    l1 = q + 2 * p * np.cos(phi)
-    l3 = q + 2 * p * np.cos(phi + 2 * np.pi / 3)
-    l2 = 3 * q - l1 - l3
-    return np.stack([l1, l2, l3])
-
-
 def symmetric_eigvals3(B: np.ndarray) -> np.ndarray:
-    """Eigenvalues of symmetric (..., 3, 3) matrices, largest first, in closed form: (..., 3)."""
-    return _last(_symmetric_eigvals3_cf(np.ascontiguousarray(np.moveaxis(B, (-2, -1), (0, 1)))), 1)
+    """Eigenvalues of symmetric positive semi-definite (..., 3, 3) matrices, largest first, in
+    closed form: (..., 3). See ``rotations.psd_eigvals3_cf``."""
+    return _last(psd_eigvals3_cf(np.ascontiguousarray(np.moveaxis(B, (-2, -1), (0, 1)))), 1)
 
 
 def _transpose_times(A: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -114,7 +97,7 @@ def _inverse3_cf(B: np.ndarray) -> np.ndarray:
 def _rank2(A: np.ndarray) -> np.ndarray:
     """True where A's second singular value exceeds COLLINEAR_TOL times its first: the nearest
     rotation to A is then unique (the present markers are not collinear). A (3, 3, n)."""
-    eig = _symmetric_eigvals3_cf(_transpose_times(A, A))
+    eig = psd_eigvals3_cf(_transpose_times(A, A))
     return eig[1] > COLLINEAR_TOL**2 * eig[0]
 
 
@@ -139,7 +122,7 @@ def homogeneous_deformation(points: np.ndarray, reference: np.ndarray) -> dict[s
     it is the nearest proper rotation, U diag(1, 1, det(U V^T)) V^T.
     """
     A, B, n_visible = _centred_moments_cf(*_markers_first(points, reference))
-    eig = _symmetric_eigvals3_cf(B)
+    eig = psd_eigvals3_cf(B)
     valid = (n_visible >= 4) & (eig[2] > COPLANAR_TOL * eig[0]) & _rank2(A)
     F = np.einsum("ikn,kjn->ijn", A, _inverse3_cf(np.where(valid, B, _EYE)))  # eq. 22
     E = (_transpose_times(F, F) - _EYE) / 2  # eq. 9
@@ -169,7 +152,7 @@ def rigid_body(points: np.ndarray, reference: np.ndarray) -> dict[str, np.ndarra
     rotation is then unique). R and q are NaN where not valid.
     """
     A, B, n_visible = _centred_moments_cf(*_markers_first(points, reference))
-    eig = _symmetric_eigvals3_cf(B)  # squared singular values of the centred reference
+    eig = psd_eigvals3_cf(B)  # squared singular values of the centred reference
     valid = (n_visible >= 3) & (eig[1] > COLLINEAR_TOL**2 * eig[0]) & _rank2(A)
     q = nearest_rotation_quat_cf(np.where(valid, A, _EYE))  # eq. 23
     return {

@@ -176,13 +176,53 @@ def det3_cf(m: np.ndarray) -> np.ndarray:
     )
 
 
+def psd_eigvals3_cf(B: np.ndarray) -> np.ndarray:
+    """Eigenvalues of symmetric positive semi-definite (3, 3, ...) matrices, largest first: (3, ...).
+
+    The largest from the trigonometric solution of the characteristic cubic (Smith 1961). The
+    other two from the invariants: with m2 the sum of the principal 2x2 minors and d the
+    determinant, l2 l3 = d / l1 and l2 + l3 = (m2 - d / l1) / l1. The cubic alone keeps only
+    half the digits of eigenvalues near a double root, so a rank-1 matrix could show a second
+    eigenvalue 1e-9 of the first; this way the small ones stay accurate relative to the largest,
+    which is what the rank tests of the least-squares fits compare.
+    """
+    q = (B[0, 0] + B[1, 1] + B[2, 2]) / 3
+    p1 = B[0, 1] ** 2 + B[0, 2] ** 2 + B[1, 2] ** 2
+    p = np.sqrt(((B[0, 0] - q) ** 2 + (B[1, 1] - q) ** 2 + (B[2, 2] - q) ** 2 + 2 * p1) / 6)
+    eye = np.eye(3).reshape((3, 3) + (1,) * q.ndim)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.clip(det3_cf((B - q * eye) / p) / 2, -1.0, 1.0)
+    l1 = q + 2 * p * np.cos(np.arccos(np.where(p > 0, r, 1.0)) / 3)
+    m2 = (
+        B[0, 0] * B[1, 1] - B[0, 1] * B[1, 0]
+        + B[0, 0] * B[2, 2] - B[0, 2] * B[2, 0]
+        + B[1, 1] * B[2, 2] - B[1, 2] * B[2, 1]
+    )  # fmt: skip
+    with np.errstate(divide="ignore", invalid="ignore"):
+        prod = np.maximum(det3_cf(B), 0.0) / l1  # l2 l3
+        total = np.maximum(m2 - prod, 0.0) / l1  # l2 + l3
+        l2 = (total + np.sqrt(np.maximum(total * total - 4 * prod, 0.0))) / 2
+        l3 = np.minimum(prod / l2, l2)  # d is rounding alone where l2 is: keep l3 <= l2
+    positive = l1 > 0
+    return np.stack([l1, np.where(positive, l2, 0.0), np.where(positive & (l2 > 0), l3, 0.0)])
+
+
+def _ill_conditioned(M: np.ndarray) -> np.ndarray:
+    """True where (s2 + s3) < 1e-2 s1 for the singular values of M (3, 3, ...): the top two
+    eigenvalues of Horn's matrix are then too close for its closed form (its error grows as
+    (s1 / (s2 + s3))^2), as for the fit of a nearly collinear cluster."""
+    s = np.sqrt(psd_eigvals3_cf(np.einsum("kin,kjn->ijn", M.reshape(3, 3, -1), M.reshape(3, 3, -1))))
+    return (s[1] + s[2] < 1e-2 * s[0]).reshape(M.shape[2:])
+
+
 def nearest_rotation_quat_cf(M: np.ndarray) -> np.ndarray:
     """Quaternion (w >= 0) of the proper rotation R maximising tr(R^T M), component first:
     (3, 3, ...) -> (4, ...). See ``nearest_rotation_quat``."""
     q = top_eigenvector_cf(_horn_matrix_cf(M))
-    # where det M <= 0 the two largest eigenvalues of K are 2 (s2 - s3) apart and may nearly
-    # coincide, which the closed form resolves poorly: those (rare) matrices take the SVD
-    mirrored = np.flatnonzero(~(det3_cf(M) > 0).reshape(-1))
+    # where det M <= 0 the two largest eigenvalues of K are 2 (s2 - s3) apart, and otherwise
+    # 2 (s2 + s3): where they nearly coincide the closed form resolves them poorly, and those
+    # (rare) matrices take the SVD
+    mirrored = np.flatnonzero((~(det3_cf(M) > 0) | _ill_conditioned(M)).reshape(-1))
     if mirrored.size:
         Mf = np.moveaxis(M.reshape(3, 3, -1)[:, :, mirrored], -1, 0)
         U, _, Vt = np.linalg.svd(Mf)
@@ -289,8 +329,9 @@ def _top_eigenvector_psd(S: np.ndarray, *, max_iter: int = 12) -> np.ndarray:
 
     For the chordal mean S = mean_i q_i q_i^T is nearly of rank one (the members are close), so
     power iteration from S's column of largest diagonal entry converges to machine precision in a
-    few steps, each a 4x4 product per set. Sets that have not converged after ``max_iter`` steps
-    (the rare widely spread ones) take the closed form of ``top_eigenvector_cf``.
+    few steps, each a 4x4 product per set. Sets that have not converged after ``max_iter`` steps,
+    or whose top eigenvalue is not above 1/2 (the rare widely spread ones), take the closed form
+    of ``top_eigenvector_cf``.
     """
     k = np.argmax(np.stack([S[i, i] for i in range(4)]), axis=0)
     v = np.take_along_axis(S, k[None, None], axis=1)[:, 0]
@@ -302,7 +343,10 @@ def _top_eigenvector_psd(S: np.ndarray, *, max_iter: int = 12) -> np.ndarray:
         v = u
         if change.max() <= 1e-15:
             break
-    slow = np.flatnonzero((change > 1e-15).reshape(-1))
+    # tr S = 1, so only the top eigenvalue can exceed 1/2: that tells a converged top eigenvector
+    # from a start that happened to be another eigenvector
+    rayleigh = (v * np.einsum("ij...,j...->i...", S, v)).sum(0)
+    slow = np.flatnonzero(((change > 1e-15) | ~(rayleigh > 0.5)).reshape(-1))
     if slow.size:
         Sf = S.reshape(4, 4, -1)[:, :, slow]
         v.reshape(4, -1)[:, slow] = top_eigenvector_cf(4 * Sf - np.eye(4)[:, :, None])
@@ -378,9 +422,12 @@ def _mean_log_of_relative(avg: np.ndarray, q: np.ndarray, weights: np.ndarray) -
     c = np.einsum("cna,ca->na", q, avg)  # avg . q_n
     abs_c = np.minimum(np.abs(c), 1.0)
     sin_half = np.sqrt((1.0 - abs_c) * (1.0 + abs_c))
-    # f is flat near |v| = 0 (its limit is 2 / c), so a floor on |v| changes nothing but 0 / 0
-    np.maximum(sin_half, 1e-150, out=sin_half)
     f = np.arccos(abs_c)  # = atan2(|v|, |c|), half the angle of R_avg^T R_n
+    # arccos(x) / sqrt(1 - x^2) -> 1 as x -> 1; a member that equals the mean to rounding
+    # (|c| = 1, so 0 / 0) takes that limit: adding the tiny number to both sides changes
+    # nothing else, since it is far below the last digit of any other value
+    f += 1e-300
+    sin_half += 1e-300
     f /= sin_half
     np.copysign(f, c, out=f)  # log(-r) = log(r): the member's sign is taken as that of c
     f *= weights
