@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from .groups import normalise, relative_rotation_norms, select_group
-from .lsq import homogeneous_deformation, rigid_body
+from .lsq import cluster_fits
 from .rotations import angle_about_axis_cf, angle_about_axis_quat, karcher_mean_cf, matrix_from_quat
 from .tcpe import kinematics_cf, triangle_indices
 
@@ -282,9 +282,9 @@ def _analyse_chunk(
     }
     # the average rotation of each group (eqs. 18-19), all four at once: every frame with an
     # estimate is a set of each group, with all TCPEs as members, weighted 1 / (group size) or 0
-    frames = np.flatnonzero(enough)
+    frames = slice(None) if enough.all() else np.flatnonzero(enough)
     members = np.stack([in_group[g][:, frames] for g in GROUPS], axis=1)  # (tcpes, groups, f)
-    weights = members / np.maximum(members.sum(0), 1)
+    weights = members * (1.0 / np.maximum(members.sum(0), 1))
     q_members = np.where(take_part[:, frames], q[:, :, frames], 0.0)[:, :, None]
     q_members = np.broadcast_to(q_members, (4,) + members.shape)
     q_avg, ok = karcher_mean_cf(
@@ -299,11 +299,10 @@ def _analyse_chunk(
         quaternions[g] = np.full((n, 4), np.nan)
         quaternions[g][frames] = q_avg[:, k].T
     # sec. 2.4: the least-squares fits of the whole cluster (eqs. 22-23)
-    hd = homogeneous_deformation(x, X)
-    quaternions["HD"] = hd["q"]
-    quaternions["RB"] = rigid_body(x, X)["q"]
+    fits = cluster_fits(x, X, y, Y)
+    quaternions["HD"], quaternions["RB"] = fits["HD"], fits["RB"]
     if y is not None:
-        quaternions = {"true": rigid_body(y, Y)["q"], **quaternions}
+        quaternions = {"true": fits["true"], **quaternions}
     names = list(quaternions)
     all_angles = np.degrees(angle_about_axis_quat(np.stack([quaternions[m] for m in names], 1), a3))
     angles = {m: all_angles[:, k] for k, m in enumerate(names)}
@@ -319,7 +318,7 @@ def _analyse_chunk(
         triangles=triangles,
         quaternions=quaternions,
         angles=angles,
-        E_HD=hd["E_norm"],
+        E_HD=fits["E_HD"],
         n_valid=n_valid,
         group_size=group_size,
         E_max=E_max,

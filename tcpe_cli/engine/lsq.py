@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rotations import _last, det3_cf, matrix_from_quat_cf, nearest_rotation_quat_cf, psd_eigvals3_cf
+from .rotations import _last, det3_cf, matrix_from_quat, nearest_rotation_quat_cf, psd_eigvals3_cf
 
 __all__ = [
     "COPLANAR_TOL",
@@ -20,6 +20,7 @@ __all__ = [
     "symmetric_eigvals3",
     "homogeneous_deformation",
     "rigid_body",
+    "cluster_fits",
 ]
 
 #: HD needs the smallest eigenvalue of sum dX (x) dX above this share of the largest.
@@ -101,6 +102,71 @@ def _rank2(A: np.ndarray) -> np.ndarray:
     return eig[1] > COLLINEAR_TOL**2 * eig[0]
 
 
+class _Moments:
+    """The sums of eqs. 20-23 of one cluster over a block of frames, with the rank tests."""
+
+    def __init__(self, points: np.ndarray, reference: np.ndarray):
+        self.A, self.B, self.n_visible = _centred_moments_cf(*_markers_first(points, reference))
+        self.eig = psd_eigvals3_cf(self.B)  # squared singular values of the centred reference
+        self.present_rank2 = _rank2(self.A)
+
+    def hd(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Eq. 22: F-bar (identity where not valid), ||E||_HD and the validity."""
+        valid = (self.n_visible >= 4) & (self.eig[2] > COPLANAR_TOL * self.eig[0])
+        valid &= self.present_rank2
+        F = np.einsum("ikn,kjn->ijn", self.A, _inverse3_cf(np.where(valid, self.B, _EYE)))
+        F = np.where(valid, F, _EYE)
+        E = (_transpose_times(F, F) - _EYE) / 2  # eq. 9
+        E_norm = np.sqrt((E * E).sum((0, 1)))  # eq. 14
+        return F, np.where(valid, E_norm, np.nan), valid
+
+    def rb(self) -> tuple[np.ndarray, np.ndarray]:
+        """Eq. 23: F-hat = A (identity where not valid) and the validity."""
+        valid = (self.n_visible >= 3) & (self.eig[1] > COLLINEAR_TOL**2 * self.eig[0])
+        valid &= self.present_rank2
+        return np.where(valid, self.A, _EYE), valid
+
+
+def _nearest_rotations(matrices: list[np.ndarray], valid: list[np.ndarray]) -> list[np.ndarray]:
+    """The quaternions (n, 4) of the rotations nearest each (3, 3, n) matrix, NaN where not
+    valid; all solved in one call (their frames side by side), which halves the passes."""
+    q = nearest_rotation_quat_cf(np.concatenate(matrices, axis=-1))
+    parts = np.split(q, np.cumsum([m.shape[-1] for m in matrices])[:-1], axis=-1)
+    return [np.where(ok, part, np.nan).T for part, ok in zip(parts, valid)]
+
+
+def cluster_fits(
+    points: np.ndarray,
+    reference: np.ndarray,
+    true_points: np.ndarray | None = None,
+    true_reference: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
+    """Both least-squares estimates of a cluster, and the true rotation when reference markers
+    are given, from one pass over the moments of each.
+
+    Parameters
+    ----------
+    points : (n_frames, n_markers, 3) ndarray, mm; NaN where missing.
+    reference : (n_markers, 3) ndarray, mm.
+    true_points, true_reference : (n_frames, m, 3) and (m, 3) ndarrays, mm, optional.
+
+    Returns
+    -------
+    dict with ``HD``, ``RB`` and (when given) ``true`` quaternions (n_frames, 4), NaN where the fit
+    is not valid (see ``homogeneous_deformation`` and ``rigid_body``), and ``E_HD`` (n_frames,).
+    """
+    cluster = _Moments(points, reference)
+    F, E_norm, hd_valid = cluster.hd()
+    A, rb_valid = cluster.rb()
+    matrices, valid, names = [F, A], [hd_valid, rb_valid], ["HD", "RB"]
+    if true_points is not None:
+        A_true, true_valid = _Moments(true_points, true_reference).rb()
+        matrices.append(A_true)
+        valid.append(true_valid)
+        names.append("true")
+    return {"E_HD": E_norm, **dict(zip(names, _nearest_rotations(matrices, valid)))}
+
+
 def homogeneous_deformation(points: np.ndarray, reference: np.ndarray) -> dict[str, np.ndarray]:
     """Homogeneous-deformation fit, eq. 22, with its rotation (eq. 8-10) and strain norm (eq. 14).
 
@@ -121,18 +187,13 @@ def homogeneous_deformation(points: np.ndarray, reference: np.ndarray) -> dict[s
     R-bar is the polar rotation of F-bar; where det F-bar <= 0 (no proper polar rotation exists)
     it is the nearest proper rotation, U diag(1, 1, det(U V^T)) V^T.
     """
-    A, B, n_visible = _centred_moments_cf(*_markers_first(points, reference))
-    eig = psd_eigvals3_cf(B)
-    valid = (n_visible >= 4) & (eig[2] > COPLANAR_TOL * eig[0]) & _rank2(A)
-    F = np.einsum("ikn,kjn->ijn", A, _inverse3_cf(np.where(valid, B, _EYE)))  # eq. 22
-    E = (_transpose_times(F, F) - _EYE) / 2  # eq. 9
-    E_norm = np.sqrt((E * E).sum((0, 1)))  # eq. 14
-    q = nearest_rotation_quat_cf(np.where(valid, F, _EYE))
+    F, E_norm, valid = _Moments(points, reference).hd()
+    (q,) = _nearest_rotations([F], [valid])
     return {
         "F": _last(np.where(valid, F, np.nan), 2),
-        "R": _last(np.where(valid, matrix_from_quat_cf(q), np.nan), 2),
-        "q": np.where(valid, q, np.nan).T,
-        "E_norm": np.where(valid, E_norm, np.nan),
+        "R": matrix_from_quat(q),
+        "q": q,
+        "E_norm": E_norm,
         "valid": valid,
     }
 
@@ -151,12 +212,6 @@ def rigid_body(points: np.ndarray, reference: np.ndarray) -> dict[str, np.ndarra
     least 3 visible markers that are collinear neither in the reference nor in the frame (the
     rotation is then unique). R and q are NaN where not valid.
     """
-    A, B, n_visible = _centred_moments_cf(*_markers_first(points, reference))
-    eig = psd_eigvals3_cf(B)  # squared singular values of the centred reference
-    valid = (n_visible >= 3) & (eig[1] > COLLINEAR_TOL**2 * eig[0]) & _rank2(A)
-    q = nearest_rotation_quat_cf(np.where(valid, A, _EYE))  # eq. 23
-    return {
-        "R": _last(np.where(valid, matrix_from_quat_cf(q), np.nan), 2),
-        "q": np.where(valid, q, np.nan).T,
-        "valid": valid,
-    }
+    A, valid = _Moments(points, reference).rb()
+    (q,) = _nearest_rotations([A], [valid])  # eq. 23
+    return {"R": matrix_from_quat(q), "q": q, "valid": valid}
