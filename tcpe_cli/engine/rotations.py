@@ -100,9 +100,9 @@ def quat_from_matrix_cf(r: np.ndarray) -> np.ndarray:
     best-conditioned multiple of q. That is the first column wherever 1 + tr r >= 1 (rotations by
     less than 120 degrees, nearly all of a cluster's); only the others are sorted out.
     """
-    diag, columns = _shepperd_columns(r)
-    q = np.stack(columns[0])
-    large = np.flatnonzero(~(diag[0] >= 1.0).reshape(-1) & np.isfinite(diag[0]).reshape(-1))
+    trace1 = 1 + r[0, 0] + r[1, 1] + r[2, 2]  # 4 w^2
+    q = np.stack([trace1, r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])  # column 0
+    large = np.flatnonzero(~(trace1 >= 1.0).reshape(-1) & np.isfinite(trace1).reshape(-1))
     if large.size:
         sub = r.reshape(3, 3, -1)[:, :, large]
         diag_s, columns_s = _shepperd_columns(sub)
