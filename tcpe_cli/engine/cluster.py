@@ -1,7 +1,12 @@
 """The whole TCPE analysis of one marker cluster, chunk by chunk over frames.
 
 ``iter_chunks`` yields the estimates of consecutive blocks of frames, so the engine's working memory
-does not grow with the trial's length; ``analyse_cluster`` gathers them into one result.
+does not grow with the trial's length; ``analyse_cluster`` gathers them into one result. The blocks
+are analysed in ``EngineSettings.threads`` threads and yielded in frame order.
+
+Inside a chunk, arrays are TCPEs (or components) first and frames last, (n_tcpes, n_frames) and
+(4, n_tcpes, n_frames): the engine's working layout, in which every step is a pass over contiguous
+frames. The results are turned back to frames first.
 """
 
 from __future__ import annotations
@@ -171,7 +176,11 @@ def iter_chunks(
     settings: EngineSettings = EngineSettings(),
     keep_tcpes: bool = True,
 ) -> Iterator[ClusterResult]:
-    """Yield the estimates of consecutive blocks of frames; see ``analyse_cluster``."""
+    """Yield the estimates of consecutive blocks of frames, in order; see ``analyse_cluster``.
+
+    Up to ``settings.threads`` blocks are analysed at once, each alone, so the results do not
+    depend on the number of threads; at most two blocks per thread are held in memory.
+    """
     points = np.asarray(points, dtype=np.float64)
     reference = np.asarray(reference, dtype=np.float64)
     n_frames, n_markers, _ = points.shape
