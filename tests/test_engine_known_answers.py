@@ -591,3 +591,10 @@ def test_nearest_rotation_of_nearly_rank_one_matrices(s2):
     q = nearest_rotation_quat(M)
     expected = [ref.quaternion(ref.proper_rotation_from_svd(m)) for m in M]
     assert max(_angle_between_quats(a, b) for a, b in zip(q, expected)) < 1e-9
+
+
+def test_nearest_rotation_of_a_nan_matrix_is_nan_and_spares_the_others():
+    M = np.stack([np.eye(3), np.full((3, 3), np.nan), np.diag([2.0, 1.0, -0.5])])
+    q = nearest_rotation_quat(M)
+    assert np.isnan(q[1]).all() and np.isfinite(q[[0, 2]]).all()
+    np.testing.assert_allclose(q[0], [1, 0, 0, 0], atol=1e-15)

@@ -222,7 +222,8 @@ def nearest_rotation_quat_cf(M: np.ndarray) -> np.ndarray:
     # where det M <= 0 the two largest eigenvalues of K are 2 (s2 - s3) apart, and otherwise
     # 2 (s2 + s3): where they nearly coincide the closed form resolves them poorly, and those
     # (rare) matrices take the SVD
-    mirrored = np.flatnonzero((~(det3_cf(M) > 0) | _ill_conditioned(M)).reshape(-1))
+    det = det3_cf(M)
+    mirrored = np.flatnonzero(((det <= 0) | _ill_conditioned(M)).reshape(-1))  # NaN: neither
     if mirrored.size:
         Mf = np.moveaxis(M.reshape(3, 3, -1)[:, :, mirrored], -1, 0)
         U, _, Vt = np.linalg.svd(Mf)
