@@ -28,6 +28,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 from reference_tcpe import reference_frame  # noqa: E402
 
 from tcpe_cli.engine import EngineSettings, analyse_cluster  # noqa: E402
+from tcpe_cli.engine.cluster import available_cores  # noqa: E402
 
 #: (markers, frames for the engine, frames for the reference, target frames/s)
 CASES = [(7, 60_000, 60, 25_000), (12, 6_000, 10, 1_000), (20, 600, 2, 50)]
@@ -72,7 +73,7 @@ def machine() -> str:
 
 
 def bench_engine(scale: float, repeat: int) -> None:
-    threads = os.cpu_count() or 1
+    threads = available_cores()
     print(f"| markers | TCPEs | frames | engine frames/s, 1 thread | engine frames/s, {threads} "
           "threads | reference frames/s | speed-up | target frames/s | met |")
     print("|---|---|---|---|---|---|---|---|---|")

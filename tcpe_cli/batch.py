@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from . import __version__
+from .engine.cluster import available_cores
 from .errors import InputFileError, SettingsError, TcpeError
 from .io import read_trial
 from .output.atomic import exit_on_sigterm
@@ -266,7 +267,7 @@ def run_batch(
     out_path = Path(out) if out is not None else None
     items = _plan(trials, out_path)
     total = len(items)
-    jobs = jobs or os.cpu_count() or 1
+    jobs = jobs or available_cores()
     done = 0
 
     def finish(item: BatchItem, outcome: tuple[TrialErrors | None, str | None]) -> None:
@@ -288,7 +289,7 @@ def run_batch(
             finish(item, _work(item.path, item.out_dir, *args))
     else:
         workers = min(jobs, total)
-        threads = options.threads or max(1, (os.cpu_count() or 1) // workers)
+        threads = options.threads or max(1, available_cores() // workers)
         args = (settings, replace(options, threads=threads))
         with ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context(),
                                  initializer=exit_on_sigterm) as pool:  # fmt: skip

@@ -152,6 +152,13 @@ class ClusterResult:
         return result
 
 
+def available_cores() -> int:
+    """The cores this process may run on (a batch system's CPU set, where it sets one)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return os.cpu_count() or 1
+
+
 def frame_counts(result: ClusterResult) -> dict[str, int]:
     """How many frames lack each estimate (NaN is counted, never raised)."""
     counts = {
@@ -204,7 +211,7 @@ def iter_chunks(
         )  # fmt: skip
 
     starts = range(0, n_frames, step)
-    threads = min(settings.threads or os.cpu_count() or 1, len(starts))
+    threads = min(settings.threads or available_cores(), len(starts))
     if threads <= 1:
         yield from map(chunk, starts)
         return
