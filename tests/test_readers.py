@@ -337,6 +337,13 @@ def test_trajectories_after_devices_end_at_blank_line(tmp_path):
     assert trial.labels == ("LASI", "RASI")
 
 
+def test_a_section_of_another_name_after_the_blank_line_ends_the_data(tmp_path):
+    """A name alone on its line with a rate below it opens a section, even one this reader
+    does not know; anything else after the blank line would be silently lost, and is an error."""
+    path = write_text(tmp_path / "t.csv", HEADER + ROWS + ["", "Events", "100", "a,b,c"])
+    assert read_vicon_csv(path).n_frames == 3
+
+
 def test_next_section_name_ends_the_data(tmp_path):
     path = write_text(tmp_path / "t.csv", HEADER + ROWS + ["Model Outputs", "100"])
     assert read_vicon_csv(path).n_frames == 3
@@ -418,6 +425,8 @@ def test_labels_keep_subject_unless_one_subject_and_unique_names(tmp_path):
         (HEADER + ROWS[:1] + ["1.5,0,1,2,3,4,5,6"], "line 7: expected a frame number .*'1.5'"),
         (HEADER + ROWS[:1] + ["2,1,1,2,3,4,5,6"], "line 7: expected Sub Frame 0, found '1'"),
         (HEADER + ROWS[:1] + ["", "2,0,1,2,3,4,5,6"], "line 7: expected the end .* from line 8"),
+        (HEADER + ROWS[:1] + ["", "0"] + ROWS[1:], "line 8: expected another section's .*'0'"),
+        (HEADER + ROWS[:1] + ["", "junk"] + ROWS[1:], "line 8: expected another section's name"),
         (HEADER + ROWS[:1] + ["2,0,1,2\r,3,4,5,6"], "line 7: expected one row per line"),
         (HEADER + ["1,0,True,2,3,4,5,6", "2,0,False,2,3,4,5,6"], "line 6: .*'True' in column 3"),
     ],

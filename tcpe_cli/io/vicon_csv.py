@@ -11,6 +11,10 @@ The layout read; line numbers below are relative to the section's first line::
     1,0,12.5,-3.25,880.1,,,,...      6  data rows; empty cells (or NaN) are gaps
                                         ends at a blank line, another section or the end
 
+After the blank line that ends the data only another section may follow (a known section name, or a
+name alone on its line above a rate) or the end of the file: anything else would be rows lost
+without a word, and is an error.
+
 Sub Frame must be 0 on every row: exports with several rows per frame (a trajectory rate
 above the frame rate) are refused rather than guessed at.
 
@@ -264,6 +268,13 @@ class _TrajectoriesParser:
                     f"data rows from line {k + 1}",
                     j,
                 )
+            if k is not None and not _starts_section(lines, k):
+                # whatever it is, rows after it would be lost without a word
+                raise self.error(
+                    f"expected another section's name or the end of the file after the blank "
+                    f"line that ends the Trajectories data, found {lines[k].strip()[:40]!r}",
+                    k,
+                )
         return j
 
     #: Data rows parsed at once: bounds the text held beside the lines while parsing.
@@ -365,6 +376,26 @@ class _TrajectoriesParser:
                     first + row,
                 )
         return int(frames[0])
+
+
+def _starts_section(lines: list[str], k: int) -> bool:
+    """True where line k opens a section: a known section name, or a name alone on its line
+    followed by a line holding only a number (the section's rate), as Nexus writes them."""
+    cells = [c.strip() for c in lines[k].split(",")]
+    if cells[0].lower() in _SECTIONS:
+        return True
+    if not cells[0] or any(cells[1:]) or _is_number(cells[0]) or k + 1 >= len(lines):
+        return False
+    rate = [c.strip() for c in lines[k + 1].split(",")]
+    return _is_number(rate[0]) and not any(rate[1:])
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _looks_like_data(line: str, n_cells: int) -> bool:
