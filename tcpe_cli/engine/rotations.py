@@ -432,10 +432,9 @@ def _mean_log_of_relative(avg: np.ndarray, q: np.ndarray, weights: np.ndarray) -
     f /= sin_half
     np.copysign(f, c, out=f)  # log(-r) = log(r): the member's sign is taken as that of c
     f *= weights
-    f *= 2.0
-    u = np.einsum("na,cna->ca", f, q)
+    u = np.einsum("na,cna->ca", f, q)  # the factor 2 of f is applied to the sum, below
     pw, pv, uw, uv = avg[0], avg[1:], u[0], u[1:]
-    return pw * uv - uw * pv - np.cross(pv, uv, axis=0)
+    return 2.0 * (pw * uv - uw * pv - np.cross(pv, uv, axis=0))
 
 
 def karcher_mean_quat(
