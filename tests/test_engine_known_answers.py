@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from tcpe_cli.engine import EngineSettings, analyse_cluster
+from tcpe_cli.engine.groups import normalise
 from tcpe_cli.engine.lsq import centred_moments, symmetric_eigvals3
 from tcpe_cli.engine.rotations import (
     _top_eigenvector_psd,
@@ -347,17 +348,19 @@ def small_trial(seed, n_markers, n_frames=8, **kw):
     return make_soft_tissue_trial(np.random.default_rng(seed), n_markers, n_frames, **kw)
 
 
+def analyse_with_truth(trial, **settings):
+    """analyse_cluster of a simulated trial, with its rigid reference markers."""
+    return analyse_cluster(
+        trial.points, trial.reference, trial.axis, true_points=trial.true_points,
+        true_reference=trial.true_reference, settings=EngineSettings(**settings),
+    )  # fmt: skip
+
+
 @PROPERTY
 @given(seed=seeds, n_markers=marker_counts, deformation=st.floats(0.0, 0.2))
 def test_property_rotations_are_proper_orthogonal(seed, n_markers, deformation):
     trial = small_trial(seed, n_markers, deformation=deformation)
-    res = analyse_cluster(
-        trial.points,
-        trial.reference,
-        trial.axis,
-        true_points=trial.true_points,
-        true_reference=trial.true_reference,
-    )
+    res = analyse_with_truth(trial)
     for method, R in res.rotations.items():
         R = np.asarray(R)
         ok = np.isfinite(R).all(axis=(1, 2))
@@ -374,13 +377,7 @@ def test_property_rotations_are_proper_orthogonal(seed, n_markers, deformation):
 @given(seed=seeds, n_markers=marker_counts)
 def test_property_quaternions_match_rotations(seed, n_markers):
     trial = small_trial(seed, n_markers)
-    res = analyse_cluster(
-        trial.points,
-        trial.reference,
-        trial.axis,
-        true_points=trial.true_points,
-        true_reference=trial.true_reference,
-    )
+    res = analyse_with_truth(trial)
     for method, q in res.quaternions.items():
         q = np.asarray(q)
         R = np.asarray(res.rotations[method])
@@ -489,12 +486,10 @@ def test_chunks_and_threads_do_not_change_the_result():
     """Every frame is computed alone: chunk boundaries move results by rounding only, and
     analysing the chunks in threads gives bit-for-bit the result of one thread."""
     trial = make_soft_tissue_trial(np.random.default_rng(11), 6, 700)
-    args = (trial.points, trial.reference, trial.axis)
-    kw = {"true_points": trial.true_points, "true_reference": trial.true_reference}
-    whole = analyse_cluster(*args, **kw, settings=EngineSettings(threads=1))
+    whole = analyse_with_truth(trial, threads=1)
     small = 20 * 64 * 20  # 20 frames a chunk for the 20 TCPEs of 6 markers
-    one = analyse_cluster(*args, **kw, settings=EngineSettings(chunk_elements=small, threads=1))
-    three = analyse_cluster(*args, **kw, settings=EngineSettings(chunk_elements=small, threads=3))
+    one = analyse_with_truth(trial, chunk_elements=small, threads=1)
+    three = analyse_with_truth(trial, chunk_elements=small, threads=3)
     assert EngineSettings(chunk_elements=small).chunk_frames(20) == 20
     for name, value in _all_outputs(one).items():
         np.testing.assert_array_equal(_all_outputs(three)[name], value, err_msg=name)
@@ -598,3 +593,32 @@ def test_nearest_rotation_of_a_nan_matrix_is_nan_and_spares_the_others():
     q = nearest_rotation_quat(M)
     assert np.isnan(q[1]).all() and np.isfinite(q[[0, 2]]).all()
     np.testing.assert_allclose(q[0], [1, 0, 0, 0], atol=1e-15)
+
+
+def test_normalised_measures_where_max_equals_min():
+    """Eq. 17: every N of a frame is 0 where its valid values are all equal; NaN for invalid
+    TCPEs and for frames without a valid one. values, valid are (n_tcpes, n_frames)."""
+    values = np.array([[1.0, 2.0, 5.0, 7.0], [3.0, 2.0, 5.0, 9.0], [2.0, 2.0, np.nan, 8.0]])
+    valid = np.array([[True, True, False, True], [True, True, False, True],
+                      [True, True, False, False]])  # fmt: skip
+    N = normalise(values, valid)
+    np.testing.assert_array_equal(N[:, 0], [0.0, 1.0, 0.5])
+    np.testing.assert_array_equal(N[:, 1], [0.0, 0.0, 0.0])  # max == min
+    assert np.isnan(N[:, 2]).all()  # no valid TCPE
+    np.testing.assert_array_equal(N[:, 3], [0.0, 1.0, np.nan])
+
+
+def test_a_single_tcpe_group_has_n_zero_and_is_its_own_mean():
+    """With 3 markers and min_group 1 the one TCPE is every group, N_E = N_dphi = 0 (max == min),
+    and each group's rotation is that TCPE's."""
+    trial = small_trial(21, 3, n_frames=12)
+    res = analyse_with_truth(trial, min_group=1)
+    ok = res.valid[:, 0]
+    assert 3 <= ok.sum() < len(ok)  # frames with and without the TCPE
+    for name in ("N_E", "N_dphi", "N_combined"):
+        np.testing.assert_array_equal(getattr(res, name)[ok], 0.0)
+        assert np.isnan(getattr(res, name)[~ok]).all()
+    for group in ("all", "combined", "E", "dphi"):
+        d = res.angles[group][ok] - res.phi[ok, 0]
+        np.testing.assert_allclose(wrapped_deg(d), 0, atol=1e-9)
+        assert np.isnan(res.angles[group][~ok]).all()

@@ -11,7 +11,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rotations import _last, det3_cf, matrix_from_quat, nearest_rotation_quat_cf, psd_eigvals3_cf
+from .rotations import (
+    _last,
+    det3_cf,
+    gram_eigvals_cf,
+    matrix_from_quat,
+    nearest_rotation_quat_cf,
+    psd_eigvals3_cf,
+)
 
 __all__ = [
     "COPLANAR_TOL",
@@ -95,11 +102,11 @@ def _inverse3_cf(B: np.ndarray) -> np.ndarray:
     return cof / det3_cf(B)
 
 
-def _rank2(A: np.ndarray) -> np.ndarray:
-    """True where A's second singular value exceeds COLLINEAR_TOL times its first: the nearest
-    rotation to A is then unique (the present markers are not collinear). A (3, 3, n)."""
-    eig = psd_eigvals3_cf(_transpose_times(A, A))
-    return eig[1] > COLLINEAR_TOL**2 * eig[0]
+def _rank2(gram_eig: np.ndarray) -> np.ndarray:
+    """True where A's second singular value exceeds COLLINEAR_TOL times its first, given the
+    eigenvalues of A^T A: the nearest rotation to A is then unique (the present markers are not
+    collinear)."""
+    return gram_eig[1] > COLLINEAR_TOL**2 * gram_eig[0]
 
 
 class _Moments:
@@ -108,10 +115,12 @@ class _Moments:
     def __init__(self, points: np.ndarray, reference: np.ndarray):
         self.A, self.B, self.n_visible = _centred_moments_cf(*_markers_first(points, reference))
         self.eig = psd_eigvals3_cf(self.B)  # squared singular values of the centred reference
-        self.present_rank2 = _rank2(self.A)
+        self.gram_eig = gram_eigvals_cf(self.A)  # and of A, for the rank test and the rotation
+        self.present_rank2 = _rank2(self.gram_eig)
 
     def hd(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Eq. 22: F-bar (identity where not valid), ||E||_HD and the validity."""
+        """Eq. 22: F-bar (identity where not valid), ||E||_HD and the validity. (F-bar's
+        singular values differ from A's, so ``_nearest_rotations`` computes them.)"""
         valid = (self.n_visible >= 4) & (self.eig[2] > COPLANAR_TOL * self.eig[0])
         valid &= self.present_rank2
         F = np.einsum("ikn,kjn->ijn", self.A, _inverse3_cf(np.where(valid, self.B, _EYE)))
@@ -120,17 +129,22 @@ class _Moments:
         E_norm = np.sqrt((E * E).sum((0, 1)))  # eq. 14
         return F, np.where(valid, E_norm, np.nan), valid
 
-    def rb(self) -> tuple[np.ndarray, np.ndarray]:
-        """Eq. 23: F-hat = A (identity where not valid) and the validity."""
+    def rb(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Eq. 23: F-hat = A (identity where not valid), the eigenvalues of its F-hat^T F-hat
+        and the validity."""
         valid = (self.n_visible >= 3) & (self.eig[1] > COLLINEAR_TOL**2 * self.eig[0])
         valid &= self.present_rank2
-        return np.where(valid, self.A, _EYE), valid
+        return np.where(valid, self.A, _EYE), np.where(valid, self.gram_eig, 1.0), valid
 
 
-def _nearest_rotations(matrices: list[np.ndarray], valid: list[np.ndarray]) -> list[np.ndarray]:
+def _nearest_rotations(
+    matrices: list[np.ndarray], gram_eig: list[np.ndarray | None], valid: list[np.ndarray]
+) -> list[np.ndarray]:
     """The quaternions (n, 4) of the rotations nearest each (3, 3, n) matrix, NaN where not
-    valid; all solved in one call (their frames side by side), which halves the passes."""
-    q = nearest_rotation_quat_cf(np.concatenate(matrices, axis=-1))
+    valid; all solved in one call (their frames side by side), which halves the passes.
+    ``gram_eig``: each matrix's ``gram_eigvals_cf``, or None to compute it here."""
+    gram_eig = [gram_eigvals_cf(m) if e is None else e for m, e in zip(matrices, gram_eig)]
+    q = nearest_rotation_quat_cf(np.concatenate(matrices, -1), np.concatenate(gram_eig, -1))
     parts = np.split(q, np.cumsum([m.shape[-1] for m in matrices])[:-1], axis=-1)
     return [np.where(ok, part, np.nan).T for part, ok in zip(parts, valid)]
 
@@ -157,14 +171,15 @@ def cluster_fits(
     """
     cluster = _Moments(points, reference)
     F, E_norm, hd_valid = cluster.hd()
-    A, rb_valid = cluster.rb()
-    matrices, valid, names = [F, A], [hd_valid, rb_valid], ["HD", "RB"]
+    A, A_eig, rb_valid = cluster.rb()
+    matrices, eig, valid, names = [F, A], [None, A_eig], [hd_valid, rb_valid], ["HD", "RB"]
     if true_points is not None:
-        A_true, true_valid = _Moments(true_points, true_reference).rb()
+        A_true, true_eig, true_valid = _Moments(true_points, true_reference).rb()
         matrices.append(A_true)
+        eig.append(true_eig)
         valid.append(true_valid)
         names.append("true")
-    return {"E_HD": E_norm, **dict(zip(names, _nearest_rotations(matrices, valid)))}
+    return {"E_HD": E_norm, **dict(zip(names, _nearest_rotations(matrices, eig, valid)))}
 
 
 def homogeneous_deformation(points: np.ndarray, reference: np.ndarray) -> dict[str, np.ndarray]:
@@ -188,7 +203,7 @@ def homogeneous_deformation(points: np.ndarray, reference: np.ndarray) -> dict[s
     it is the nearest proper rotation, U diag(1, 1, det(U V^T)) V^T.
     """
     F, E_norm, valid = _Moments(points, reference).hd()
-    (q,) = _nearest_rotations([F], [valid])
+    (q,) = _nearest_rotations([F], [None], [valid])
     return {
         "F": _last(np.where(valid, F, np.nan), 2),
         "R": matrix_from_quat(q),
@@ -212,6 +227,6 @@ def rigid_body(points: np.ndarray, reference: np.ndarray) -> dict[str, np.ndarra
     least 3 visible markers that are collinear neither in the reference nor in the frame (the
     rotation is then unique). R and q are NaN where not valid.
     """
-    A, valid = _Moments(points, reference).rb()
-    (q,) = _nearest_rotations([A], [valid])  # eq. 23
+    A, A_eig, valid = _Moments(points, reference).rb()
+    (q,) = _nearest_rotations([A], [A_eig], [valid])  # eq. 23
     return {"R": matrix_from_quat(q), "q": q, "valid": valid}

@@ -207,23 +207,33 @@ def psd_eigvals3_cf(B: np.ndarray) -> np.ndarray:
     return np.stack([l1, np.where(positive, l2, 0.0), np.where(positive & (l2 > 0), l3, 0.0)])
 
 
-def _ill_conditioned(M: np.ndarray) -> np.ndarray:
-    """True where (s2 + s3) < 1e-2 s1 for the singular values of M (3, 3, ...): the top two
-    eigenvalues of Horn's matrix are then too close for its closed form (its error grows as
-    (s1 / (s2 + s3))^2), as for the fit of a nearly collinear cluster."""
-    s = np.sqrt(psd_eigvals3_cf(np.einsum("kin,kjn->ijn", M.reshape(3, 3, -1), M.reshape(3, 3, -1))))
-    return (s[1] + s[2] < 1e-2 * s[0]).reshape(M.shape[2:])
+def _ill_conditioned(gram_eig: np.ndarray) -> np.ndarray:
+    """True where (s2 + s3) < 1e-2 s1 for the singular values s of M, given the eigenvalues
+    (3, ...) of M^T M: the top two eigenvalues of Horn's matrix are then too close for its
+    closed form (its error grows as (s1 / (s2 + s3))^2), as for the fit of a nearly collinear
+    cluster."""
+    s = np.sqrt(gram_eig)
+    return s[1] + s[2] < 1e-2 * s[0]
 
 
-def nearest_rotation_quat_cf(M: np.ndarray) -> np.ndarray:
+def gram_eigvals_cf(M: np.ndarray) -> np.ndarray:
+    """Eigenvalues of M^T M (the squared singular values of M), largest first: (3, 3, ...) ->
+    (3, ...)."""
+    return psd_eigvals3_cf(np.einsum("ki...,kj...->ij...", M, M))
+
+
+def nearest_rotation_quat_cf(M: np.ndarray, gram_eig: np.ndarray | None = None) -> np.ndarray:
     """Quaternion (w >= 0) of the proper rotation R maximising tr(R^T M), component first:
-    (3, 3, ...) -> (4, ...). See ``nearest_rotation_quat``."""
+    (3, 3, ...) -> (4, ...). ``gram_eig``: ``gram_eigvals_cf(M)``, when the caller has it.
+    See ``nearest_rotation_quat``."""
     q = top_eigenvector_cf(_horn_matrix_cf(M))
     # where det M <= 0 the two largest eigenvalues of K are 2 (s2 - s3) apart, and otherwise
     # 2 (s2 + s3): where they nearly coincide the closed form resolves them poorly, and those
     # (rare) matrices take the SVD
+    if gram_eig is None:
+        gram_eig = gram_eigvals_cf(M)
     det = det3_cf(M)
-    mirrored = np.flatnonzero(((det <= 0) | _ill_conditioned(M)).reshape(-1))  # NaN: neither
+    mirrored = np.flatnonzero(((det <= 0) | _ill_conditioned(gram_eig)).reshape(-1))  # NaN: no
     if mirrored.size:
         Mf = np.moveaxis(M.reshape(3, 3, -1)[:, :, mirrored], -1, 0)
         U, _, Vt = np.linalg.svd(Mf)

@@ -137,7 +137,8 @@ def _kinematics(v: list[np.ndarray], V: list[np.ndarray]) -> dict[str, np.ndarra
         # the polar angle theta = atan2(-f12, f11 + f22) of f, as its cosine and sine
         radius = np.hypot(f11 + f22, f12)
         c, s = (f11 + f22) / radius, -f12 / radius
-        # R = e1 (x) g1 + e2 (x) g2 + e3 (x) E3, g1 = c E1 - s E2, g2 = s E1 + c E2
+        # the rotation of F = R M (eq. 8): R = e1 (x) g1 + e2 (x) g2 + e3 (x) E3, with
+        # g1 = c E1 - s E2, g2 = s E1 + c E2
         E1, E2, E3 = ref["e1"], ref["e2"], ref["e3"]
         g1 = c * E1 - s * E2
         g2 = s * E1 + c * E2
