@@ -103,8 +103,16 @@ def _about(file: Path) -> Iterator[None]:
 
 
 # options shared by run and batch
-AxisOpt = Annotated[str, typer.Option("--axis", help="Two markers (first -> second), x, y, z or a vector '0,1,0'.")]
-ReferenceOpt = Annotated[str, typer.Option("--reference", help="Rigid reference markers, or 'none' (the default markers1-4 is used only where it is rigid).")]
+AxisOpt = Annotated[str | None, typer.Option("--axis", help="Two markers (first -> second), x, y, z or a vector '0,1,0' (default: markers1-2; y with segments).")]
+ReferenceOpt = Annotated[list[str] | None, typer.Option("--reference", help="Rigid reference markers, or 'none' (the default markers1-4 is used only where it is rigid); with --segment, SEGMENT=SELECTION, repeatable (default none).")]
+SegmentOpt = Annotated[list[str] | None, typer.Option("--segment", help="NAME=SELECTION: one body segment's cluster markers, repeatable (--cluster is the one-segment form, named 'cluster').")]
+SegmentsFileOpt = Annotated[Path | None, typer.Option("--segments", help="A TOML file of [segment.NAME] markers, landmarks, reference and [joint.NAME] proximal, distal, sequence.")]
+StaticOpt = Annotated[Path | None, typer.Option("--static", help="A static trial: each segment's reference configuration is its mean posture there.")]
+StaticFramesOpt = Annotated[str | None, typer.Option("--static-frames", help="A:B, the static's frames to average (file frame numbers, both included).")]
+LandmarkOpt = Annotated[list[str] | None, typer.Option("--landmark", help="SEGMENT=SELECTION: points rigidly attached to that segment's bone, measured in the static (or the reference frame); repeatable.")]
+JointOpt = Annotated[list[str] | None, typer.Option("--joint", help="NAME=PROXIMAL:DISTAL[:SEQUENCE]: R_proximal^T R_distal and its intrinsic angles (default sequence YXZ); repeatable.")]
+PoseMethodOpt = Annotated[str, typer.Option("--pose-method", help="The estimate that reconstructs landmarks and exported markers: all, combined, E, dphi, HD or RB.")]
+ExportOpt = Annotated[str | None, typer.Option("--export", help="STA-compensated trial formats: c3d, trc or c3d,trc.")]
 ClusterOpt = Annotated[str | None, typer.Option("--cluster", help="Cluster markers (default: every marker not in the reference).")]
 RefFrameOpt = Annotated[int | None, typer.Option("--ref-frame", help="Reference frame, a file frame number (default: the first with every selected marker visible).")]
 ThresholdOpt = Annotated[float, typer.Option("--threshold", help="A TCPE is in a group where its N <= threshold.")]
@@ -116,15 +124,127 @@ TrianglesOpt = Annotated[bool, typer.Option("--triangles", help="Also write the 
 ThreadsOpt = Annotated[int | None, typer.Option("--threads", help="Engine threads per trial (default: one per core, shared among a batch's workers).")]
 
 
-def _settings(ctx, axis, reference, cluster, ref_frame, threshold, min_group, deformable):
-    from .pipeline import Settings
+def _pair(text: str, option: str, form: str) -> tuple[str, str]:
+    """'NAME=VALUE' split at its first '='."""
+    name, eq, value = text.partition("=")
+    if not eq or not name.strip() or not value.strip():
+        raise SettingsError(f"{option}: expected {form}, got '{text}'")
+    return name.strip(), value.strip()
 
-    ref = None if reference.strip().lower() == "none" else reference
-    # the default reference must prove rigid; one typed on the command line is the user's choice
-    given = ctx.get_parameter_source("reference").name not in ("DEFAULT", "DEFAULT_MAP")
-    return Settings(axis=axis, reference=ref, cluster=cluster, ref_frame=ref_frame,
-                    threshold=threshold, min_group=min_group, deformable_strain=deformable,
-                    reference_given=given)  # fmt: skip
+
+def _segments_file(path: Path) -> tuple[dict, list]:
+    """The segments and joints of a --segments TOML file."""
+    import tomllib
+
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise SettingsError(f"--segments: cannot read {path}: {exc.strerror or exc}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SettingsError(f"--segments: {path} is not a TOML file: {exc}") from None
+    unknown = sorted(set(data) - {"segment", "joint"})
+    if unknown:
+        raise SettingsError(f"--segments: {path}: unknown table {', '.join(unknown)}; the file "
+                            "holds [segment.NAME] and [joint.NAME] tables")  # fmt: skip
+
+    def selection(value, where: str) -> str:
+        if isinstance(value, str):
+            return value
+        if isinstance(value, list) and value and all(isinstance(v, str) and "," not in v
+                                                     for v in value):  # fmt: skip
+            return ",".join(value)
+        raise SettingsError(f"--segments: {path}: {where} is a list of marker labels (without "
+                            f"',') or a selection such as 'markers5-9', got {value!r}")  # fmt: skip
+
+    segments = {}
+    for name, table in (data.get("segment") or {}).items():
+        keys = set(table) - {"markers", "landmarks", "reference"}
+        if keys or "markers" not in table:
+            raise SettingsError(f"--segments: {path}: [segment.{name}] has markers (required), "
+                                "landmarks and reference"
+                                + (f", not {', '.join(sorted(keys))}" if keys else ""))  # fmt: skip
+        segments[name] = {k: selection(v, f"[segment.{name}] {k}") for k, v in table.items()}
+    joints = []
+    for name, table in (data.get("joint") or {}).items():
+        keys = set(table) - {"proximal", "distal", "sequence"}
+        if keys or not {"proximal", "distal"} <= set(table):
+            raise SettingsError(f"--segments: {path}: [joint.{name}] has proximal and distal "
+                                "(required) and sequence"
+                                + (f", not {', '.join(sorted(keys))}" if keys else ""))  # fmt: skip
+        joints.append((name, table["proximal"], table["distal"], table.get("sequence")))
+    return segments, joints
+
+
+def _settings(ctx, axis, reference, cluster, ref_frame, threshold, min_group, deformable,
+              segment=None, segments_file=None, landmark=None, joint=None, pose_method="combined",
+              static_frames=None):  # fmt: skip
+    from .pipeline import DEFAULT_REFERENCE, Joint, Segment, Settings
+
+    references = list(reference or [])
+    segments: dict[str, dict] = {}
+    joints = []
+    if segments_file is not None:
+        segments, file_joints = _segments_file(segments_file)
+        joints += file_joints
+    for text in segment or []:
+        name, markers = _pair(text, "--segment", "NAME=SELECTION")
+        if name in segments:
+            raise SettingsError(f"--segment {name} is given twice")
+        segments[name] = {"markers": markers}
+    landmarks_of: dict[str, list[str]] = {}
+    for text in landmark or []:
+        name, value = _pair(text, "--landmark", "SEGMENT=SELECTION")
+        if segments and name not in segments:
+            raise SettingsError(f"--landmark {text}: no segment '{name}' (segments: "
+                                f"{', '.join(segments)})")  # fmt: skip
+        if not segments and name != "cluster":
+            raise SettingsError(f"--landmark {text}: without --segment the one segment is "
+                                "named 'cluster': --landmark cluster=SELECTION")  # fmt: skip
+        landmarks_of.setdefault(name, []).append(value)
+    for text in joint or []:
+        name, value = _pair(text, "--joint", "NAME=PROXIMAL:DISTAL[:SEQUENCE]")
+        parts = value.split(":")
+        if len(parts) not in (2, 3) or not all(parts):
+            raise SettingsError(f"--joint: expected NAME=PROXIMAL:DISTAL[:SEQUENCE], got '{text}'")
+        joints.append((name, parts[0], parts[1], parts[2] if len(parts) == 3 else None))
+    if segments:
+        for text in references:
+            if text.strip().lower() == "none":
+                continue
+            name, value = _pair(text, "--reference", "SEGMENT=SELECTION or none (with --segment)")
+            if name not in segments:
+                raise SettingsError(f"--reference {text}: no segment '{name}' (segments: "
+                                    f"{', '.join(segments)})")  # fmt: skip
+            if "reference" in segments[name]:
+                raise SettingsError(f"--reference: segment {name}'s truth markers are given "
+                                    "twice")  # fmt: skip
+            segments[name]["reference"] = value
+        for name, values in landmarks_of.items():
+            earlier = [segments[name]["landmarks"]] if "landmarks" in segments[name] else []
+            segments[name]["landmarks"] = ",".join(earlier + values)
+        ref, given = None, False
+    else:
+        if len(references) > 1:
+            raise SettingsError("--reference is given more than once: without --segment, the "
+                                "rigid reference is one selection (or none)")  # fmt: skip
+        # the default reference must prove rigid; one typed on the command line is the user's
+        ref = references[0] if references else DEFAULT_REFERENCE
+        given = bool(references)
+        ref = None if ref.strip().lower() == "none" else ref
+    return Settings(
+        axis=axis, reference=ref, cluster=cluster, ref_frame=ref_frame, threshold=threshold,
+        min_group=min_group, deformable_strain=deformable, reference_given=given,
+        segments=tuple(Segment(name, s["markers"], s.get("landmarks"), s.get("reference"))
+                       for name, s in segments.items()),
+        landmarks=",".join(landmarks_of["cluster"]) if "cluster" in landmarks_of and not segments
+        else None,
+        joints=tuple(Joint(name, p, d, *([seq] if seq else [])) for name, p, d, seq in joints),
+        pose_method=pose_method, static_frames=static_frames,
+    )  # fmt: skip
+
+
+def _exports(export: str | None) -> tuple[str, ...]:
+    return tuple(e.strip().lower() for e in export.split(",")) if export else ()
 
 
 @app.command()
@@ -174,30 +294,44 @@ def info(file: Annotated[Path, typer.Argument(help="A .c3d or .csv trial.")],
 def run(
     ctx: typer.Context,
     file: Annotated[Path, typer.Argument(help="A .c3d or .csv trial.")],
-    axis: AxisOpt = "markers1-2",
-    reference: ReferenceOpt = "markers1-4",
+    axis: AxisOpt = None,
+    reference: ReferenceOpt = None,
     cluster: ClusterOpt = None,
     ref_frame: RefFrameOpt = None,
     threshold: ThresholdOpt = 0.1,
     min_group: MinGroupOpt = 3,
     deformable_strain: DeformableOpt = 0.1,
+    segment: SegmentOpt = None,
+    segments: SegmentsFileOpt = None,
+    static: StaticOpt = None,
+    static_frames: StaticFramesOpt = None,
+    landmark: LandmarkOpt = None,
+    joint: JointOpt = None,
+    pose_method: PoseMethodOpt = "combined",
+    export: ExportOpt = None,
     out: OutOpt = None,
     plots: Annotated[bool, typer.Option("--plots/--no-plots", help="Write the figures and the HTML report.")] = True,
     triangles: TrianglesOpt = False,
     parse_timeout: TimeoutOpt = 60.0,
     threads: ThreadsOpt = None,
 ) -> None:
-    """Analyse one trial; write its Parquet table and report; print its Table 1."""
+    """Analyse one trial; write its Parquet table and report; print its Table 1.
+
+    With --segment (or --segments FILE.toml), each body segment is analysed; --static takes
+    their reference configurations from a static trial; --landmark, --joint and --export add
+    reconstructed landmarks, joint angles and an STA-compensated C3D or TRC.
+    """
     from .run import RunOptions, process_file
 
     with _about(file):
         settings = _settings(ctx, axis, reference, cluster, ref_frame, threshold, min_group,
-                             deformable_strain)  # fmt: skip
-        options = RunOptions(plots, parse_timeout, threads, triangles)
+                             deformable_strain, segment, segments, landmark, joint, pose_method,
+                             static_frames)  # fmt: skip
+        options = RunOptions(plots, parse_timeout, threads, triangles, static, _exports(export))
         _note_threads(threads)
         with _RunProgress(file, threads) as progress:
             _, report = process_file(file, out, settings, options, progress=progress)
-    for w in report.warnings or []:
+    for w in _all_warnings(report.warnings, report.segments or {}):
         typer.echo(f"tcpe: warning: {file}: {w}", err=True)
     _print_report(report)
 
@@ -281,10 +415,31 @@ def _duration(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h"
 
 
+def _all_warnings(warnings, segments) -> list[str]:
+    """A trial's warnings, then each segment's own, named (segments: name -> a Report or
+    TrialErrors)."""
+    return list(warnings or []) + [f"segment {name}: {w}" for name, seg in segments.items()
+                                   for w in seg.warnings or []]  # fmt: skip
+
+
 def _print_report(report) -> None:
     from .output.report import summary_line, table_markdown
     from .table1 import ReportKind
 
+    if report.kind is ReportKind.SEGMENTS:
+        for name, segment in (report.segments or {}).items():
+            _echo(f"segment {name}: {summary_line(segment)}")
+            _echo(table_markdown(segment))
+        for name, j in (report.joints or {}).items():
+            rows = j["methods"]
+            shown = rows.get("combined") or next(iter(rows.values()), None)
+            if shown is not None:
+                method = "combined" if "combined" in rows else next(iter(rows))
+                ranges = ", ".join(
+                    f"{j['sequence'][k - 1]} {shown[f'angle_{k}_min']:.1f} to "
+                    f"{shown[f'angle_{k}_max']:.1f}" for k in (1, 2, 3))  # fmt: skip
+                _echo(f"joint {name} ({j['sequence']}, {method}): {ranges} deg")
+        return
     _echo(summary_line(report))
     if report.kind is not ReportKind.EMPTY:
         _echo(table_markdown(report))
@@ -295,13 +450,21 @@ def batch(
     ctx: typer.Context,
     paths: Annotated[list[Path], typer.Argument(help="Trial files and folders (searched recursively; below a folder, hidden files and folders, named '.*', are skipped).")],
     jobs: Annotated[int | None, typer.Option("--jobs", "-j", help="Worker processes (default: all cores).")] = None,
-    axis: AxisOpt = "markers1-2",
-    reference: ReferenceOpt = "markers1-4",
+    axis: AxisOpt = None,
+    reference: ReferenceOpt = None,
     cluster: ClusterOpt = None,
     ref_frame: RefFrameOpt = None,
     threshold: ThresholdOpt = 0.1,
     min_group: MinGroupOpt = 3,
     deformable_strain: DeformableOpt = 0.1,
+    segment: SegmentOpt = None,
+    segments: SegmentsFileOpt = None,
+    static: StaticOpt = None,
+    static_frames: StaticFramesOpt = None,
+    landmark: LandmarkOpt = None,
+    joint: JointOpt = None,
+    pose_method: PoseMethodOpt = "combined",
+    export: ExportOpt = None,
     out: OutOpt = None,
     plots: Annotated[bool, typer.Option("--plots/--no-plots", help="Write figures and HTML reports.")] = False,
     triangles: TrianglesOpt = False,
@@ -320,8 +483,9 @@ def batch(
     from .run import RunOptions
 
     settings = _settings(ctx, axis, reference, cluster, ref_frame, threshold, min_group,
-                         deformable_strain)  # fmt: skip
-    options = RunOptions(plots, parse_timeout, threads, triangles)
+                         deformable_strain, segment, segments, landmark, joint, pose_method,
+                         static_frames)  # fmt: skip
+    options = RunOptions(plots, parse_timeout, threads, triangles, static, _exports(export))
     _note_threads(threads)
     if compare_paper and settings.reference is None:
         typer.echo("tcpe: warning: --compare-paper is ignored with --reference none: the paper's "
@@ -352,7 +516,9 @@ def batch(
         typer.echo("tcpe: warning: --compare-paper: no frame was compared with the ground truth, "
                    "so there is no Table 1 to set beside the paper's", err=True)  # fmt: skip
     for item in result.items:  # each trial's warnings once, after the progress lines
-        for w in item.errors.warnings if item.errors is not None else []:
+        errors = item.errors
+        segments = {} if errors is None else {e.segment: e for e in errors.segments or []}
+        for w in _all_warnings(errors.warnings, segments) if errors is not None else []:
             typer.echo(f"tcpe: warning: {item.path}: {w}", err=True)
     for item in result.failures:
         typer.echo(f"tcpe: error: {item.error}" if str(item.path) in item.error

@@ -14,9 +14,16 @@ import numpy as np
 from . import __version__
 from .engine import ClusterResult, EngineSettings, iter_chunks
 from .engine.cluster import METHODS, PER_TCPE_FIELDS
-from .engine.lsq import COLLINEAR_TOL, COPLANAR_TOL, HD_CONDITIONING_LIMIT
+from .engine.lsq import COLLINEAR_TOL, COPLANAR_TOL, HD_CONDITIONING_LIMIT, cluster_fits
 from .engine.tcpe import triangle_indices
 from .errors import SelectionError, SettingsError
+from .segments import (
+    DEFAULT_SEQUENCE,
+    check_sequence,
+    parse_frame_range,
+    static_frames,
+    static_reference,
+)
 from .selection import parse_axis, parse_selection
 from .trial import Trial
 
@@ -31,22 +38,67 @@ RIGID_SPREAD_MM = 1.0
 RIGID_SPREAD_SHARE = 0.01
 #: A warning is given where more than this share of the frames lack an estimate.
 SHARE_WARNING = 0.1
+#: The name of the one segment of a run without --segment (its markers are --cluster's).
+CLUSTER_SEGMENT = "cluster"
+#: The estimates a pose may be reconstructed with (--pose-method): every one but the truth.
+POSE_METHODS = tuple(m for m in METHODS if m != "true")
+#: The lab axis about which angles are measured where segments are given and --axis is not: Y,
+#: the medio-lateral axis of a lab with X forward and Z up (the flexion axis of 'YXZ').
+SEGMENT_AXIS = "y"
 
 __all__ = [
+    "CLUSTER_SEGMENT",
     "DEFAULT_REFERENCE",
+    "POSE_METHODS",
     "Analysis",
+    "Joint",
     "Rigidity",
+    "Segment",
     "Selection",
     "Settings",
     "TrialResult",
     "analyse_trial",
     "prepare",
+    "prepare_segments",
     "reference_rigidity",
     "select",
     "split_tcpe_name",
     "tcpe_name",
     "tcpe_names",
 ]
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One body segment: its cluster, its landmarks and its rigid truth markers.
+
+    Attributes
+    ----------
+    name : the segment's name ('thigh'); the one segment of a run without segments is
+        :data:`CLUSTER_SEGMENT`.
+    markers : its cluster's markers, a selection as for --cluster; None (the one-segment form
+        only) means every marker not in the reference.
+    landmarks : points rigidly attached to the bone (epicondyles, malleoli), a selection of the
+        static's labels (of the trial's without a static); they need not be in the motion trial.
+    reference : the segment's rigid truth markers (bone pins), a selection; None for none.
+    """
+
+    name: str
+    markers: str | None
+    landmarks: str | None = None
+    reference: str | None = None
+
+
+@dataclass(frozen=True)
+class Joint:
+    """A joint: the rotation of the distal segment relative to the proximal one,
+    R_joint = R_proximal^T R_distal, and its angles in ``sequence`` (intrinsic, as scipy names
+    them; :func:`~tcpe_cli.segments.cardan_angles`)."""
+
+    name: str
+    proximal: str
+    distal: str
+    sequence: str = DEFAULT_SEQUENCE
 
 
 @dataclass(frozen=True)
@@ -67,9 +119,18 @@ class Settings:
         selected marker is visible.
     threshold, min_group : the filter's settings (sec. 2.3).
     deformable_strain : a frame is deformable where ||E||_HD exceeds this.
+    segments : '--segment': the body segments, each analysed alone with these settings; empty
+        means the one segment :data:`CLUSTER_SEGMENT` of ``cluster`` and ``reference``. With
+        segments, ``cluster`` is None and ``reference`` is each segment's own (the top-level one
+        defaults to none), and ``axis`` defaults to :data:`SEGMENT_AXIS`.
+    landmarks : the landmarks of the one-segment form (``--landmark cluster=...``).
+    joints : '--joint': rotations of one segment relative to another.
+    pose_method : '--pose-method': the estimate that reconstructs landmarks and markers.
+    static_frames : '--static-frames A:B': the static's frames to average (file frame
+        numbers, both included); None for all. Used only where a static trial is given.
     """
 
-    axis: str = "markers1-2"
+    axis: str | None = None
     reference: str | None = "markers1-4"
     cluster: str | None = None
     ref_frame: int | None = None
@@ -77,10 +138,20 @@ class Settings:
     min_group: int = 3
     deformable_strain: float = 0.1
     reference_given: bool | None = None
+    segments: tuple[Segment, ...] = ()
+    landmarks: str | None = None
+    joints: tuple[Joint, ...] = ()
+    pose_method: str = "combined"
+    static_frames: str | None = None
 
     def __post_init__(self) -> None:
         if self.reference_given is None:
             object.__setattr__(self, "reference_given", self.reference != DEFAULT_REFERENCE)
+        if self.axis is None:
+            object.__setattr__(self, "axis", SEGMENT_AXIS if self.segments else "markers1-2")
+        object.__setattr__(self, "segments", tuple(self.segments))
+        object.__setattr__(self, "joints", tuple(self.joints))
+        self._check_segments()
         if not 0 <= self.threshold <= 1:
             raise SettingsError(f"--threshold must be between 0 and 1, got {self.threshold}")
         if self.min_group < 1:
@@ -93,66 +164,181 @@ class Settings:
     def engine(self) -> EngineSettings:
         return EngineSettings(threshold=self.threshold, min_group=self.min_group)
 
+    def _check_segments(self) -> None:
+        if self.pose_method not in POSE_METHODS:
+            raise SettingsError(f"--pose-method: one of {', '.join(POSE_METHODS)}, got "
+                                f"'{self.pose_method}'")  # fmt: skip
+        if self.static_frames is not None:
+            parse_frame_range(self.static_frames)
+        if self.segments:
+            if self.cluster is not None:
+                raise SettingsError("--cluster is the one-segment form of --segment: give "
+                                    "either, not both")  # fmt: skip
+            if self.reference is not None and self.reference_given:
+                raise SettingsError(
+                    "with --segment, --reference takes SEGMENT=SELECTION (each segment's own "
+                    f"rigid truth markers) or none, got '{self.reference}'"
+                )
+            object.__setattr__(self, "reference", None)  # the pendulum's default is not theirs
+            if self.landmarks is not None:
+                raise SettingsError("with --segment, a landmark names its segment: "
+                                    "--landmark SEGMENT=SELECTION")  # fmt: skip
+        names = [segment.name for segment in self.segment_list()]
+        for segment in self.segments:
+            if not segment.name or any(c in segment.name for c in "=:,") \
+                    or segment.name != segment.name.strip():  # fmt: skip
+                raise SettingsError(f"--segment: a segment's name is a word without '=', ':' "
+                                    f"or ',', got '{segment.name}'")  # fmt: skip
+            if segment.markers is None:
+                raise SettingsError(f"--segment {segment.name}: name its markers")
+            if names.count(segment.name) > 1:
+                raise SettingsError(f"--segment {segment.name} is given twice")
+        for joint in self.joints:
+            for end in (joint.proximal, joint.distal):
+                if end not in names:
+                    raise SettingsError(
+                        f"--joint {joint.name}: no segment '{end}' (segments: "
+                        f"{', '.join(names)}); a joint is PROXIMAL:DISTAL of two --segment"
+                    )
+            if joint.proximal == joint.distal:
+                raise SettingsError(f"--joint {joint.name}: a joint is between two segments, "
+                                    f"got {joint.proximal} twice")  # fmt: skip
+            check_sequence(joint.sequence, f"--joint {joint.name}")
+            if [j.name for j in self.joints].count(joint.name) > 1:
+                raise SettingsError(f"--joint {joint.name} is given twice")
+
+    def segment_list(self) -> tuple[Segment, ...]:
+        """The segments to analyse: ``segments``, or the one segment of ``cluster``."""
+        if self.segments:
+            return self.segments
+        return (Segment(CLUSTER_SEGMENT, self.cluster, self.landmarks, self.reference),)
+
 
 @dataclass(frozen=True)
 class Selection:
-    """The markers and frame a trial is analysed with (0-based indices into the trial)."""
+    """The markers and reference configuration a segment of a trial is analysed with (0-based
+    indices into the trial).
+
+    Attributes
+    ----------
+    cluster, reference, axis_markers : marker indices: the cluster, its rigid truth markers
+        (empty for none) and the axis' two markers (empty for a lab axis or a vector).
+    axis : (3,) unit vector, the axis angles are measured about.
+    ref_index, ref_frame : the reference frame's index and file frame number; None where the
+        reference configuration is a static trial's.
+    segment : the segment's name (:data:`CLUSTER_SEGMENT` without segments).
+    configuration : (n_cluster, 3) mm, the cluster's reference configuration X.
+    true_configuration : (n_reference, 3) mm, the truth markers' reference configuration.
+    landmarks : the landmarks' labels (the static's, or the trial's without a static).
+    landmark_configuration : (n_landmarks, 3) mm, where they are in the reference configuration.
+    landmark_measured : each landmark's index in the trial where it is measured there, or None.
+    static_frames : the static's file frame numbers averaged for the cluster and landmarks;
+        None without a static.
+    """
 
     cluster: list[int]
     reference: list[int]
     axis_markers: list[int]
     axis: np.ndarray
-    ref_index: int
-    ref_frame: int
+    ref_index: int | None
+    ref_frame: int | None
+    segment: str = CLUSTER_SEGMENT
+    configuration: np.ndarray | None = None
+    true_configuration: np.ndarray | None = None
+    landmarks: tuple[str, ...] = ()
+    landmark_configuration: np.ndarray | None = None
+    landmark_measured: tuple[int | None, ...] = ()
+    static_frames: np.ndarray | None = None
 
     def describe(self, trial: Trial) -> dict:
-        """Labels and numbers, for metadata and reports."""
-        return {
+        """Labels and numbers, for metadata and reports (the landmarks and the static's frames
+        only where there are some)."""
+        out = {
             "cluster": [trial.labels[i] for i in self.cluster],
             "reference": [trial.labels[i] for i in self.reference],
             "axis_markers": [trial.labels[i] for i in self.axis_markers],
             "axis_vector": [float(v) for v in self.axis],
-            "reference_frame": int(self.ref_frame),
+            "reference_frame": None if self.ref_frame is None else int(self.ref_frame),
         }
+        if self.landmarks:
+            out["landmarks"] = list(self.landmarks)
+        if self.static_frames is not None:
+            f = self.static_frames
+            out["static_frames"] = {"first": int(f[0]), "last": int(f[-1]), "count": int(f.size)}
+        return out
 
 
-def select(trial: Trial, settings: Settings) -> Selection:
-    """Resolve the settings' selections, axis and reference frame against a trial.
+def _options(segment: Segment) -> dict[str, str]:
+    """How the options of a segment are named in messages."""
+    if segment.name == CLUSTER_SEGMENT:
+        return {"cluster": "--cluster", "reference": "--reference", "landmark": "--landmark"}
+    return {"cluster": f"--segment {segment.name}", "reference": f"--reference {segment.name}",
+            "landmark": f"--landmark {segment.name}"}  # fmt: skip
+
+
+def _match(labels: Sequence[str], label: str) -> int | None:
+    """The index of a label in a trial, exactly or by the name after a 'Subject:' prefix."""
+    if label in labels:
+        return labels.index(label)
+    bare = label.rsplit(":", 1)[-1]
+    found = [i for i, other in enumerate(labels) if other.rsplit(":", 1)[-1] == bare]
+    return found[0] if len(found) == 1 else None
+
+
+def select(trial: Trial, settings: Settings, segment: Segment | None = None,
+           static: Trial | None = None) -> Selection:  # fmt: skip
+    """Resolve a segment's selections, the axis and the reference configuration against a trial.
+
+    Parameters
+    ----------
+    trial : the motion trial.
+    settings : Settings.
+    segment : one of ``settings.segment_list()``; None is the first.
+    static : the static trial the reference configuration is taken from (the mean of each
+        marker over its frames in which every marker of the segment and its landmarks, or every
+        truth marker, is visible; ``settings.static_frames`` restricts them); None takes it from
+        the reference frame of the trial itself.
 
     Raises
     ------
-    SelectionError : a selection does not fit the trial (unknown marker, overlap...).
-    SettingsError : no usable reference frame, coinciding axis markers, a degenerate cluster.
+    SelectionError : a selection does not fit the trial (unknown marker, overlap...) or the
+        static (a marker it lacks).
+    SettingsError : no usable reference frame or static frames, coinciding axis markers, a
+        degenerate cluster.
     """
+    segment = segment or settings.segment_list()[0]
+    opt = _options(segment)
     labels, others = trial.labels, trial.other_points  # others: named only to be refused
-    reference = [] if settings.reference is None else parse_selection(
-        settings.reference, labels, "--reference", others=others)  # fmt: skip
-    if settings.cluster is None:
+    reference = [] if segment.reference is None else parse_selection(
+        segment.reference, labels, opt["reference"], others=others)  # fmt: skip
+    if segment.markers is None:
         cluster = [i for i in range(trial.n_markers) if i not in set(reference)]
     else:
-        cluster = parse_selection(settings.cluster, labels, "--cluster", others=others)
+        cluster = parse_selection(segment.markers, labels, opt["cluster"], others=others)
         both = [labels[i] for i in cluster if i in set(reference)]
         if both:
             raise SelectionError(
-                f"--cluster and --reference share {', '.join(both)}: a marker is either on the "
-                "soft tissue or on the rigid reference"
+                f"{opt['cluster']} and {opt['reference']} share {', '.join(both)}: a marker is "
+                "either on the soft tissue or on the rigid reference"
             )
-    if settings.cluster is None and len(cluster) > MAX_DEFAULT_CLUSTER:
+    if len(cluster) > MAX_DEFAULT_CLUSTER and (segment.markers is None or settings.segments):
         n = len(cluster)
+        what = ("by default the cluster is every marker not in the reference, here"
+                if segment.markers is None else "the segment has")  # fmt: skip
         raise SelectionError(
-            f"--cluster: by default the cluster is every marker not in the reference, here {n} "
-            f"markers ({n * (n - 1) * (n - 2) // 6:,} TCPEs); a TCPE cluster is the markers of "
-            "one body segment: name them with --cluster"
+            f"{opt['cluster']}: {what} {n} markers ({n * (n - 1) * (n - 2) // 6:,} TCPEs), more "
+            f"than {MAX_DEFAULT_CLUSTER}; a TCPE cluster is the markers of one body segment: "
+            f"name them with {opt['cluster'].split()[0]}"
         )
     if len(cluster) < 3:
         raise SelectionError(
-            f"--cluster: a cluster needs at least 3 markers, got {len(cluster)}"
+            f"{opt['cluster']}: a cluster needs at least 3 markers, got {len(cluster)}"
             + (f" ({', '.join(labels[i] for i in cluster)})" if cluster else "")
         )
-    if settings.reference is not None and len(reference) < 3:
+    if segment.reference is not None and len(reference) < 3:
         raise SelectionError(
-            f"--reference: the rigid reference needs at least 3 markers, got {len(reference)}; "
-            "use --reference none to run without ground truth"
+            f"{opt['reference']}: the rigid reference needs at least 3 markers, got "
+            f"{len(reference)}; use --reference none to run without ground truth"
         )
     n_tcpes = len(cluster) * (len(cluster) - 1) * (len(cluster) - 2) // 6
     if n_tcpes < settings.min_group:
@@ -166,10 +352,77 @@ def select(trial: Trial, settings: Settings) -> Selection:
                 else f"--min-group {n_tcpes} or less"
             )
         )
+    if segment.landmarks is not None:
+        landmark_source = static if static is not None else trial
+        landmark_indices = parse_selection(segment.landmarks, landmark_source.labels,
+                                           opt["landmark"], others=landmark_source.other_points)
+        landmarks = tuple(landmark_source.labels[i] for i in landmark_indices)
+        clash = [name for name in landmarks if _match([labels[i] for i in cluster], name)
+                 is not None]  # fmt: skip
+        if clash:
+            raise SelectionError(f"{opt['landmark']}: {', '.join(clash)} "
+                                 f"{'is' if len(clash) == 1 else 'are'} a marker of the "
+                                 "segment's cluster, not a landmark")  # fmt: skip
+    else:
+        landmarks = ()
+    measured = tuple(_match(labels, name) for name in landmarks)
     vector, axis_markers = parse_axis(settings.axis, labels, others=others)
-    selected = sorted(set(cluster) | set(reference) | set(axis_markers))
+    if static is not None:
+        selection = _static_selection(trial, settings, segment, static, cluster, reference,
+                                      axis_markers, vector, landmarks, measured)  # fmt: skip
+    else:
+        selection = _frame_selection(trial, settings, segment, cluster, reference, axis_markers,
+                                     vector, landmarks, measured)  # fmt: skip
+    X = selection.configuration
+    sv = np.linalg.svd(X - X.mean(0), compute_uv=False)
+    where = ("the static trial" if static is not None
+             else f"the reference frame {selection.ref_frame}")  # fmt: skip
+    if not sv[1] > 1e-6 * sv[0]:
+        raise SettingsError(
+            f"the cluster's markers ({opt['cluster']}) are collinear in {where}: no triangle has "
+            "an area"
+        )
+    if reference:
+        Y = selection.true_configuration
+        sv = np.linalg.svd(Y - Y.mean(0), compute_uv=False)
+        if not sv[1] > COLLINEAR_TOL * sv[0]:  # no true rotation in any frame (eq. 23)
+            raise SettingsError(
+                f"{opt['reference']}: {', '.join(labels[i] for i in reference)} are collinear in "
+                f"{where}: they define no rotation; add a marker off their line, or run without "
+                "ground truth with --reference none"
+            )
+    return selection
+
+
+def _static_selection(trial, settings, segment, static, cluster, reference, axis_markers,
+                      vector, landmarks, measured) -> Selection:  # fmt: skip
+    """The selection of a segment whose reference configuration is the static's."""
+    labels = trial.labels
+    frames = None if settings.static_frames is None else parse_frame_range(settings.static_frames)
+    names = [labels[i] for i in cluster] + list(landmarks)
+    used = static_frames(static, names, frames=frames, name=segment.name)
+    X = static_reference(static, names, frames=frames, name=segment.name)
+    Y = None
+    if reference:
+        Y = static_reference(static, [labels[i] for i in reference], frames=frames,
+                             name=f"{segment.name}, its truth markers")  # fmt: skip
+    if vector is None:
+        vector = _axis_from_markers(trial, axis_markers)
+    n = len(cluster)
+    return Selection(cluster, reference, axis_markers, vector, None, None, segment.name,
+                     X[:n], Y, landmarks, X[n:], measured, used)  # fmt: skip
+
+
+def _frame_selection(trial, settings, segment, cluster, reference, axis_markers, vector,
+                     landmarks, measured) -> Selection:  # fmt: skip
+    """The selection of a segment whose reference configuration is a frame of the trial."""
+    labels = trial.labels
+    opt = _options(segment)
+    landmark_indices = list(measured)  # landmarks are the trial's own markers here
+    selected = sorted(set(cluster) | set(reference) | set(axis_markers) | set(landmark_indices))
     visible = ~trial.missing[:, selected]
-    options = "--cluster, --reference, --axis" if reference else "--cluster, --axis"
+    options = ", ".join([opt["cluster"], *([opt["reference"]] if reference else []), "--axis",
+                         *([opt["landmark"]] if landmarks else [])])  # fmt: skip
     no_truth = ", or run without ground truth with --reference none" if reference else ""
     if settings.ref_frame is None:
         complete = np.flatnonzero(visible.all(-1))
@@ -191,7 +444,8 @@ def select(trial: Trial, settings: Settings) -> Selection:
             raise SettingsError(
                 "no frame has every selected marker visible (the most complete, frame "
                 f"{trial.first_frame + best}, lacks {', '.join(lacking)}): select markers that "
-                f"are visible together ({options}){no_truth}"
+                f"are visible together ({options}){no_truth}, or take the reference "
+                "configuration from a static trial (--static)"
             )
         ref_index = int(complete[0])
     else:
@@ -208,25 +462,11 @@ def select(trial: Trial, settings: Settings) -> Selection:
             )
     if vector is None:
         vector = _axis_from_markers(trial, axis_markers)
-    X = trial.points[ref_index, cluster]
-    centred = X - X.mean(0)
-    sv = np.linalg.svd(centred, compute_uv=False)
-    if not sv[1] > 1e-6 * sv[0]:
-        raise SettingsError(
-            "the cluster's markers are collinear in the reference frame: no triangle has an area"
-        )
-    if reference:
-        Y = trial.points[ref_index, reference]
-        sv = np.linalg.svd(Y - Y.mean(0), compute_uv=False)
-        if not sv[1] > COLLINEAR_TOL * sv[0]:  # no true rotation in any frame (eq. 23)
-            raise SettingsError(
-                f"--reference: {', '.join(labels[i] for i in reference)} are collinear in the "
-                f"reference frame {trial.first_frame + ref_index}: they define no rotation; add a "
-                "marker off their line to --reference, or run without ground truth with "
-                "--reference none"
-            )
+    frame = trial.points[ref_index]
+    Y = frame[reference] if reference else None
     return Selection(cluster, reference, axis_markers, vector, ref_index,
-                     trial.first_frame + ref_index)  # fmt: skip
+                     trial.first_frame + ref_index, segment.name, frame[cluster], Y, landmarks,
+                     frame[landmark_indices], measured)  # fmt: skip
 
 
 def _axis_from_markers(trial: Trial, markers: list[int]) -> np.ndarray:
@@ -362,11 +602,11 @@ class Analysis:
         """
         trial, selection = self.trial, self.selection
         points = trial.points[:, selection.cluster]
-        reference = points[selection.ref_index]
+        reference = selection.configuration
         true_points = true_reference = None
         if selection.reference:
             true_points = trial.points[:, selection.reference]
-            true_reference = true_points[selection.ref_index]
+            true_reference = selection.true_configuration
         chunks = []
         if chunk_tcpes is None:
             chunk_tcpes = on_chunk is not None
@@ -390,7 +630,7 @@ class Analysis:
         if selection.reference:
             few = int(((~trial.missing[:, selection.reference]).sum(-1) < 3).sum())
         notes += _share_warnings(result, unavailable, few)
-        if trial.n_frames == 1:
+        if trial.n_frames == 1 and selection.ref_index is not None:
             notes.append("the trial has a single frame, which is its own reference frame: "
                          "every rotation is the identity")  # fmt: skip
         unreliable = None
@@ -403,7 +643,8 @@ class Analysis:
             notes.append(
                 f"the homogeneous fit (HD, eq. 22) is ill-conditioned in {k} of {n} frames with "
                 "an HD estimate: the cluster is nearly planar (smallest/largest eigenvalue of "
-                f"sum dX (x) dX {ref:.1e} in the reference frame"
+                f"sum dX (x) dX {ref:.1e} in the reference "
+                + ("frame" if selection.ref_index is not None else "configuration (the static)")
                 + (f", {least:.1e} at least" if least < ref else "")
                 + f", below {HD_CONDITIONING_LIMIT:g}), so "
                 "||E||_HD and the HD rotation magnify marker noise and soft-tissue motion"
@@ -421,8 +662,18 @@ class Analysis:
                            unavailable, conditioning, unreliable)  # fmt: skip
 
 
-def prepare(trial: Trial, settings: Settings) -> Analysis:
-    """Resolve the settings against a trial: the pipeline's entry point.
+def prepare(trial: Trial, settings: Settings, *, segment: Segment | None = None,
+            static: Trial | None = None) -> Analysis:  # fmt: skip
+    """Resolve the settings against a trial: the pipeline's entry point, one segment at a time
+    (:func:`prepare_segments` for all).
+
+    Parameters
+    ----------
+    trial : the motion trial.
+    settings : Settings.
+    segment : one of ``settings.segment_list()``; None is the first (the only one without
+        segments).
+    static : the static trial of the reference configuration, or None (:func:`select`).
 
     Raises
     ------
@@ -430,7 +681,7 @@ def prepare(trial: Trial, settings: Settings) -> Analysis:
         is the default one (``settings.reference_given`` False) and is not rigid
         (:func:`reference_rigidity`).
     """
-    selection = select(trial, settings)
+    selection = select(trial, settings, segment, static)
     notes: list[str] = []
     rigidity = reference_rigidity(trial, selection.reference) if selection.reference else None
     if rigidity is not None and not rigidity.rigid:
@@ -446,6 +697,14 @@ def prepare(trial: Trial, settings: Settings) -> Analysis:
             "every error against it, carries their deformation"
         )
     return Analysis(trial, settings, selection, tcpe_names(trial, selection), tuple(notes))
+
+
+def prepare_segments(trial: Trial, settings: Settings, *, static: Trial | None = None
+                     ) -> tuple[Analysis, ...]:  # fmt: skip
+    """Every segment of the settings resolved against a trial (:func:`prepare`), in order;
+    each names its segment in its errors (they carry no path)."""
+    return tuple(prepare(trial, settings, segment=segment, static=static)
+                 for segment in settings.segment_list())  # fmt: skip
 
 
 def analyse_trial(
@@ -626,10 +885,11 @@ def _unavailable_methods(selection: Selection, result: ClusterResult) -> dict[st
         out["HD"] = (f"the homogeneous fit (eq. 22) needs at least 4 cluster markers; this "
                      f"cluster has {n_markers}")  # fmt: skip
     elif result.HD_conditioning is not None:
-        ratio = float(result.HD_conditioning[selection.ref_index])
+        ratio = _reference_conditioning(selection, result)
         if not ratio > COPLANAR_TOL:
+            where = "frame" if selection.ref_index is not None else "configuration (the static)"
             out["HD"] = (
-                "the cluster's markers are coplanar in the reference frame (smallest/largest "
+                f"the cluster's markers are coplanar in the reference {where} (smallest/largest "
                 f"eigenvalue of sum dX (x) dX {ratio:.1e}, not above {COPLANAR_TOL:g}): the "
                 "homogeneous fit (eq. 22) has no solution"
             )
@@ -637,6 +897,16 @@ def _unavailable_methods(selection: Selection, result: ClusterResult) -> dict[st
         if m != "true" and m not in out and not np.isfinite(result.angles[m]).any():
             out[m] = "it has an estimate in no frame of the trial"
     return out
+
+
+def _reference_conditioning(selection: Selection, result: ClusterResult) -> float:
+    """The homogeneous fit's conditioning in the reference configuration (NaN where unknown)."""
+    if selection.ref_index is not None:
+        if result.HD_conditioning is None:
+            return float("nan")
+        return float(result.HD_conditioning[selection.ref_index])
+    X = selection.configuration
+    return float(cluster_fits(X[None], X)["HD_conditioning"][0])
 
 
 def _hd_conditioning(selection: Selection, result: ClusterResult) -> dict[str, float]:
@@ -647,7 +917,7 @@ def _hd_conditioning(selection: Selection, result: ClusterResult) -> dict[str, f
     with_hd = np.isfinite(result.angles["HD"]) & np.isfinite(cond)
     return {
         "limit": HD_CONDITIONING_LIMIT,
-        "reference_frame": float(cond[selection.ref_index]),
+        "reference_frame": _reference_conditioning(selection, result),
         "min": float(cond[with_hd].min()) if with_hd.any() else float("nan"),
         "frames_ill_conditioned": int((cond[with_hd] < HD_CONDITIONING_LIMIT).sum()),
         "frames_with_HD": int(with_hd.sum()),

@@ -11,19 +11,34 @@ from collections.abc import Callable
 from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 from .engine import ClusterResult
 from .errors import SettingsError
 from .files import OutputSet, output_set, sha256_of
 from .io import read_trial
-from .output.parquet import TriangleTableWriter, write_frames
-from .output.paths import output_paths
+from .output.parquet import (
+    TriangleTableWriter,
+    joints_table,
+    markers_table,
+    segments_frame_table,
+    write_frames,
+    write_table,
+)
+from .output.paths import OutputPaths, output_paths
 from .output.report import write_report
-from .pipeline import Analysis, Settings, prepare
-from .table1 import Report, TrialErrors, table1, trial_errors
+from .output.trc import write_trc
+from .pipeline import Analysis, Settings, TrialResult, prepare_segments
+from .table1 import Report, TrialErrors, trial_errors, trial_report
+from .trial import Trial
 
-__all__ = ["RunOptions", "RunProgress", "process_file"]
+if TYPE_CHECKING:
+    from .output.figure_data import FigureData
+
+__all__ = ["EXPORTS", "RunOptions", "RunProgress", "process_file"]
+
+#: The formats --export writes.
+EXPORTS = ("c3d", "trc")
 
 
 @dataclass(frozen=True)
@@ -38,6 +53,9 @@ class RunOptions:
         core, shared out among a batch's worker processes.
     triangles : write the per-TCPE table ``<stem>.tcpe-triangles.parquet`` too (one row a frame
         and TCPE: 35 rows a frame for 7 markers, 220 for 12).
+    static : the static trial whose mean posture is every segment's reference configuration
+        (``--static``); None takes it from a frame of each trial.
+    export : the STA-compensated formats to write (``--export``): 'c3d', 'trc'.
 
     Raises
     ------
@@ -48,8 +66,15 @@ class RunOptions:
     parse_timeout: float = 60.0
     threads: int | None = None
     triangles: bool = False
+    static: Path | None = None
+    export: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "export", tuple(dict.fromkeys(self.export)))
+        unknown = [e for e in self.export if e not in EXPORTS]
+        if unknown:
+            raise SettingsError(f"--export: {', '.join(unknown)} is not a format; give one or "
+                                f"more of {', '.join(EXPORTS)}, as 'c3d,trc'")  # fmt: skip
         if self.threads is not None and self.threads < 1:
             raise SettingsError(f"--threads must be at least 1, got {self.threads}")
         if not self.parse_timeout > 0:
@@ -119,12 +144,16 @@ def process_file(
     stem = stem if stem is not None else path.stem
     out = Path(out_dir) if out_dir is not None else path.parent
     trial = read_trial(path, parse_timeout=options.parse_timeout)
-    analysis = prepare(trial, settings)
-    metadata = analysis.metadata(source_sha256=sha256_of(path), source_name=source_name)
+    static = None
+    if options.static is not None:
+        static = read_trial(options.static, parse_timeout=options.parse_timeout)
+    analyses = prepare_segments(trial, settings, static=static)
+    metadata = _metadata(analyses, settings, options, source_sha256=sha256_of(path),
+                         source_name=source_name)  # fmt: skip
     done = None
     try:
         with output_set(out) as outputs:
-            done = _write_set(outputs, out, stem, analysis, metadata, options, progress)
+            done = _write_set(outputs, out, stem, analyses, metadata, options, progress)
     except (KeyboardInterrupt, SystemExit) as interrupt:
         # a signal held back while the set moved into place arrives once it is there: the
         # trial is complete, and its caller (a batch worker) can still report it
@@ -134,21 +163,175 @@ def process_file(
     return done
 
 
+def _metadata(analyses: tuple[Analysis, ...], settings: Settings, options: RunOptions, *,
+              source_sha256: str, source_name: str | None) -> dict:  # fmt: skip
+    """The settings and selections the outputs record: one segment's as before segments
+    existed; several under 'segments'; the static, landmarks, pose method and joints where
+    there are some."""
+    first = analyses[0]
+    metadata = first.metadata(source_sha256=source_sha256, source_name=source_name)
+    if settings.segments:
+        for key in first.selection.describe(first.trial):
+            metadata.pop(key, None)
+        version = metadata.pop("tcpe_cli_version")
+        metadata["segments"] = {a.selection.segment: a.selection.describe(a.trial)
+                                for a in analyses}  # fmt: skip
+        metadata["tcpe_cli_version"] = version
+    if options.static is not None:
+        metadata["static"] = {"source": Path(options.static).name,
+                              "source_sha256": sha256_of(options.static),
+                              "frames": settings.static_frames}  # fmt: skip
+    if _poses_asked(settings, options):
+        metadata["pose_method"] = settings.pose_method
+    if settings.joints:
+        metadata["joints"] = {j.name: {"proximal": j.proximal, "distal": j.distal,
+                                       "sequence": j.sequence} for j in settings.joints}  # fmt: skip
+    return metadata
+
+
+def _is_c3d(trial: Trial) -> bool:
+    return trial.source is not None and Path(trial.source).suffix.lower() == ".c3d"
+
+
+def _c3d_parameters(metadata: dict) -> dict:
+    """The exported C3D's TCPE parameter group: the settings that made it."""
+    segments = metadata.get("segments") or {"cluster": {"cluster": metadata.get("cluster", [])}}
+    params = {
+        "version": metadata["tcpe_cli_version"],
+        "pose_method": metadata.get("pose_method"),
+        "threshold": float(metadata["threshold"]),
+        "min_group": int(metadata["min_group"]),
+        "deformable_strain": float(metadata["deformable_strain"]),
+        "segments": list(segments),
+        "static": (metadata.get("static") or {}).get("source"),
+        "static_frames": (metadata.get("static") or {}).get("frames"),
+        "source": metadata.get("source"),
+    }
+    for name, described in segments.items():
+        params[f"{name}_markers"[:127].upper()] = list(described.get("cluster", []))
+    return params
+
+
+def _poses_asked(settings: Settings, options: RunOptions) -> bool:
+    """Whether a run is about segments' poses, not only their rotations: it then writes the
+    markers table (and the joints', with joints) and its report says how far each marker is
+    from its reconstruction."""
+    return bool(settings.segments or settings.landmarks or settings.joints
+                or options.static is not None or options.export)  # fmt: skip
+
+
 def _write_set(
-    outputs: OutputSet, out: Path, stem: str, analysis: Analysis, metadata: dict,
+    outputs: OutputSet, out: Path, stem: str, analyses: tuple[Analysis, ...], metadata: dict,
     options: RunOptions, progress: RunProgress | None,
 ) -> tuple[TrialErrors, Report]:  # fmt: skip
-    """Run the engine and write every output of the trial into ``outputs``; then commit it."""
+    """Run the engine on every segment and write every output of the trial into ``outputs``;
+    then commit it."""
+    trial = analyses[0].trial
+    settings = analyses[0].settings
+    segmented = bool(settings.segments)
+    names = [a.selection.segment for a in analyses] if segmented else None
+    staged = output_paths(outputs.stage, stem, names, bool(settings.joints))
+    final = output_paths(out, stem, names, bool(settings.joints))
+    poses = _poses_asked(settings, options)
+    written = [final.frames, final.report_md, final.report_json]
+    results, summaries = [], []
+    if progress is not None:
+        progress.started(analyses[0])
+    for k, analysis in enumerate(analyses):
+        tr, summary = _run_segment(analysis, staged, metadata, options, progress, k,
+                                   len(analyses), triangles=options.triangles and not segmented)  # fmt: skip
+        results.append(tr)
+        summaries.append(summary)
+    if options.triangles and not segmented:
+        written.append(final.triangles)
+    if segmented:
+        write_table(segments_frame_table(results, metadata), staged.frames)
+    else:
+        write_frames(results[0], staged.frames, metadata)
+    errors = [trial_errors(tr, stem) for tr in results]
+    joints = []
+    if poses:
+        from .bodies import (
+            export_points,
+            joint_results,
+            joint_summary,
+            pose_summary,
+            segment_points,
+        )
+
+        points = [segment_points(tr, settings.pose_method) for tr in results]
+        for e, tr, p in zip(errors, results, points):
+            e.poses = pose_summary(tr, p)
+        write_table(markers_table(points, trial.frames, trial.times, metadata), staged.markers)
+        written.append(final.markers)
+        if settings.joints:
+            joints = joint_results({tr.selection.segment: tr for tr in results}, settings.joints)
+            write_table(joints_table(joints, trial.frames, trial.times, metadata), staged.joints)
+            written.append(final.joints)
+        if options.export:
+            exported = export_points(trial, points)
+        if "c3d" in options.export:
+            from .output.c3d_export import write_c3d_export  # ezc3d only when exporting
+
+            write_c3d_export(staged.c3d, source=trial.source if _is_c3d(trial) else None,
+                             labels=trial.labels, points=trial.points, rate=trial.rate,
+                             first_frame=trial.first_frame, replaced=exported.replaced,
+                             added=exported.added, parameters=_c3d_parameters(metadata))  # fmt: skip
+            written.append(final.c3d)
+        if "trc" in options.export:
+            labels, xyz = exported.trc_points(trial)
+            write_trc(staged.trc, labels=labels, points=xyz, rate=trial.rate,
+                      first_frame=trial.first_frame)  # fmt: skip
+            written.append(final.trc)
+    if segmented:
+        for e, tr in zip(errors, results):  # a segment's own notes go in its section
+            e.segment = tr.selection.segment
+            e.warnings = [w for w in e.warnings if w not in trial.warnings]
+        trial_warnings = list(trial.warnings)
+        errors = TrialErrors(trial=stem, frames=trial.n_frames, errors={},
+                             deformable=errors[0].deformable[:0], angle_min={}, angle_max={},
+                             deformation={}, counts={}, has_reference=False,
+                             deformable_rule=errors[0].deformable_rule,
+                             warnings=trial_warnings, segments=errors,
+                             joints=joint_summary(joints) if joints else None)  # fmt: skip
+    else:
+        errors = errors[0]
+    if options.plots:
+        written += final.plots()
+    stale = [p for p in final.every_output() if p not in written]
+    if stale:
+        errors.warnings.append(
+            "removed outputs of an earlier run that this run does not write, since they "
+            "described other results: " + ", ".join(p.name for p in stale)
+        )
+    report = trial_report(errors, stem, warnings=errors.warnings)
+    write_report(report, staged.report_md, staged.report_json)
+    if options.plots:
+        from .output.figures import write_segment_figures, write_trial_figures
+
+        if segmented or joints:
+            write_segment_figures(results, summaries, joints, report, staged)
+        else:
+            write_trial_figures(results[0], report, staged, summaries[0])
+    outputs.commit(stale)
+    return errors, report
+
+
+def _run_segment(analysis: Analysis, staged: OutputPaths, metadata: dict, options: RunOptions,
+                 progress: RunProgress | None, k: int, n_segments: int, *, triangles: bool
+                 ) -> tuple[TrialResult, FigureData | None]:  # fmt: skip
+    """Run the engine on one segment, streaming what its chunks feed: the per-TCPE table (one
+    segment only), the progress, the figures' summary."""
     trial = analysis.trial
-    staged = output_paths(outputs.stage, stem)
     with ExitStack() as stack:
         listeners = []
-        if options.triangles:  # streamed chunk by chunk while the engine runs
+        if triangles:  # streamed chunk by chunk while the engine runs
             listeners.append(stack.enter_context(TriangleTableWriter(
                 staged.triangles, analysis.tcpe_labels, trial.first_frame, metadata)).write)  # fmt: skip
         if progress is not None:
-            progress.started(analysis)
-            listeners.append(lambda chunk: progress.advanced(chunk.stop, trial.n_frames))
+            done = k * trial.n_frames
+            total = n_segments * trial.n_frames
+            listeners.append(lambda chunk: progress.advanced(done + chunk.stop, total))
         summary = None
         if options.plots:  # what the figures need per TCPE, in bounded memory
             from .output.figure_data import FigureSummary
@@ -157,23 +340,5 @@ def _write_set(
             listeners.append(summary.add)
         tr = analysis.run(on_chunk=_each(listeners), keep_tcpes=False,
                           threads=options.threads,
-                          chunk_tcpes=options.triangles or options.plots)  # fmt: skip
-    write_frames(tr, staged.frames, metadata)
-    errors = trial_errors(tr, stem)
-    final = output_paths(out, stem)  # earlier outputs this run does not write are stale
-    unwritten = ([] if options.triangles else [final.triangles]) + (
-        [] if options.plots else final.plots())
-    stale = [p for p in unwritten if p.is_file()]
-    if stale:
-        errors.warnings.append(
-            "removed outputs of an earlier run that this run does not write, since they "
-            "described other results: " + ", ".join(p.name for p in stale)
-        )
-    report = table1([errors], stem, warnings=errors.warnings)
-    write_report(report, staged.report_md, staged.report_json)
-    if options.plots:
-        from .output.figures import write_trial_figures  # matplotlib only when plotting
-
-        write_trial_figures(tr, report, staged, summary.result())
-    outputs.commit(stale)
-    return errors, report
+                          chunk_tcpes=triangles or options.plots)  # fmt: skip
+    return tr, None if summary is None else summary.result()

@@ -7,8 +7,9 @@ calibrated anatomical systems technique of Cappozzo et al. [2]_ does:
 - :func:`static_reference`: the reference configuration X of a cluster (and of its landmarks,
   and of rigid truth markers) from a static trial, the mean over its frames in which they are
   all visible;
-- :func:`translations`: the least-squares translation t = c(x) - R c(X) of every estimate for
-  its rotation (eq. 20 of [1]_);
+- :func:`translation` (from :mod:`tcpe_cli.engine.poses`; the engine gives every estimate's
+  in ``ClusterResult.translations``): the least-squares translation t = c(x) - R c(X) for a
+  rotation (eq. 20 of [1]_);
 - :func:`reconstruct`: x = R X + t for any point given in the reference configuration: the
   cluster's markers and landmarks (epicondyles, malleoli), which need not exist in the motion
   trial; :func:`artefact_distance`, how far each measured marker is from its reconstruction;
@@ -35,13 +36,13 @@ from __future__ import annotations
 
 import re
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .engine.cluster import ClusterResult
+from .engine.poses import translation
 from .engine.rotations import matrix_from_quat, quat_canonical, quat_multiply
 from .errors import SelectionError, SettingsError
 from .selection import parse_selection
@@ -54,6 +55,7 @@ __all__ = [
     "PoseErrors",
     "artefact_distance",
     "cardan_angles",
+    "check_sequence",
     "geodesic_angle",
     "joint_rotation",
     "parse_frame_range",
@@ -62,9 +64,7 @@ __all__ = [
     "rms_and_max",
     "static_frames",
     "static_reference",
-    "tcpe_group_markers",
     "translation",
-    "translations",
 ]
 
 #: The default Cardan sequence of a joint: flexion, ab/adduction, axial rotation in a lab with
@@ -293,184 +293,6 @@ def static_reference(
 # --------------------------------------------------------------------------- poses
 
 
-def _visible(points: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """(n_frames, n_markers) bool: finite in the frame and in the reference."""
-    return np.isfinite(points).all(-1) & np.isfinite(reference).all(-1)
-
-
-def translation(
-    points: np.ndarray,
-    reference: np.ndarray,
-    q: np.ndarray,
-    *,
-    used: np.ndarray | None = None,
-) -> np.ndarray:
-    """The least-squares translation of a pose for its rotation: t = c(x) - R c(X).
-
-    Parameters
-    ----------
-    points : (n_frames, n_markers, 3) ndarray, mm; NaN where a marker is missing.
-    reference : (n_markers, 3) ndarray, mm, the reference configuration X.
-    q : (n_frames, 4) ndarray, the rotation R of each frame as a unit quaternion (w, x, y, z);
-        NaN where the estimate has none.
-    used : (n_frames, n_markers) bool ndarray, optional: the markers the estimate used in each
-        frame; they count where they are also visible. None means every visible marker.
-
-    Returns
-    -------
-    (n_frames, 3) ndarray, mm; NaN where R is NaN or no marker counts.
-
-    Notes
-    -----
-    For a given R, sum_i |x_i - R X_i - t|^2 is least at t = c(x) - R c(X), with c the centroid
-    (eq. 20 of [1]_) over the markers that count: the translation of the homogeneous and
-    rigid-body fits (eqs. 21-23), here taken for every estimate, the TCPE ones included, over
-    the markers visible in the frame and in the reference unless ``used`` says otherwise. The
-    paper gives a TCPE group a rotation only; its translation is this one for that rotation.
-    ``used=tcpe_group_markers(result)`` counts instead only the markers that are a vertex of a
-    TCPE of the group: where the filter leaves a marker out, the two differ (by a few mm on
-    real thigh clusters), and both are the least-squares translation over their markers.
-
-    References
-    ----------
-    .. [1] D. Solav, M. B. Rubin and A. Wolf, "Soft tissue artifact compensation using
-           triangular Cosserat point elements (TCPEs)", Int. J. Eng. Sci. 85, 1-9 (2014),
-           eqs. 1, 20-23. https://doi.org/10.1016/j.ijengsci.2014.07.001
-
-    Examples
-    --------
-    A cluster turned 90 degrees about z and moved by (100, 0, 0); a missing marker changes
-    nothing for a rigid motion, a missing rotation gives no translation:
-
-    >>> import numpy as np
-    >>> from tcpe_cli.segments import translation
-    >>> X = np.array([[0.0, 0, 0], [50, 0, 0], [0, 40, 0], [10, 10, 30]])
-    >>> R = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])
-    >>> x = np.stack([X @ R.T + [100, 0, 0]] * 3)
-    >>> x[1, 0] = np.nan
-    >>> q = np.array([[np.sqrt(0.5), 0, 0, np.sqrt(0.5)]] * 2 + [[np.nan] * 4])
-    >>> print(np.round(translation(x, X, q), 9) + 0.0)
-    [[100.   0.   0.]
-     [100.   0.   0.]
-     [ nan  nan  nan]]
-    """
-    points = np.asarray(points, dtype=np.float64)
-    reference = np.asarray(reference, dtype=np.float64)
-    q = np.asarray(q, dtype=np.float64)
-    if points.ndim != 3 or reference.shape != points.shape[1:]:
-        raise ValueError(
-            f"expected points (n_frames, n_markers, 3) and reference (n_markers, 3), got "
-            f"{points.shape} and {reference.shape}"
-        )
-    if q.shape != (points.shape[0], 4):
-        raise ValueError(f"expected q ({points.shape[0]}, 4), got {q.shape}")
-    mask = _visible(points, reference)
-    if used is not None:
-        used = np.asarray(used, dtype=bool)
-        if used.shape != mask.shape:
-            raise ValueError(f"expected used {mask.shape}, got {used.shape}")
-        mask &= used
-    n = mask.sum(-1)
-    w = mask / np.maximum(n, 1)[:, None]  # (n_frames, n_markers) weights of the centroids
-    c_x = np.einsum("fm,fmi->fi", w, np.where(mask[..., None], points, 0.0))  # eq. 20
-    c_X = w @ np.where(np.isfinite(reference), reference, 0.0)
-    t = c_x - np.einsum("fij,fj->fi", matrix_from_quat(q), c_X)
-    t[n == 0] = np.nan
-    return t
-
-
-def translations(
-    points: np.ndarray,
-    reference: np.ndarray,
-    quaternions: Mapping[str, np.ndarray],
-    *,
-    used: Mapping[str, np.ndarray] | None = None,
-    true_points: np.ndarray | None = None,
-    true_reference: np.ndarray | None = None,
-) -> dict[str, np.ndarray]:
-    """The least-squares translation (:func:`translation`) of every estimate's pose.
-
-    Parameters
-    ----------
-    points : (n_frames, n_markers, 3) ndarray, mm, the cluster; NaN where missing.
-    reference : (n_markers, 3) ndarray, mm, its reference configuration.
-    quaternions : method -> (n_frames, 4) quaternions (w, x, y, z), as
-        ``ClusterResult.quaternions``.
-    used : method -> (n_frames, n_markers) bool, optional: the cluster markers each estimate
-        used (methods left out: every visible marker).
-    true_points, true_reference : (n_frames, m, 3) and (m, 3) ndarrays, mm: the rigid truth
-        markers, whose centroids give the 'true' pose; needed where ``quaternions`` has 'true'.
-
-    Returns
-    -------
-    dict, method -> (n_frames, 3) ndarray, mm, in the order of ``quaternions``.
-
-    Raises
-    ------
-    ValueError : 'true' among the methods without the truth markers.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from tcpe_cli.engine import analyse_cluster
-    >>> from tcpe_cli.segments import translations
-    >>> X = np.array([[0.0, 0, 0], [50, 0, 0], [0, 40, 0], [10, 10, 30]])
-    >>> x = X[None] + [[1.0, 2.0, 3.0]]  # translated only
-    >>> t = translations(x, X, analyse_cluster(x, X, [0, 0, 1]).quaternions)
-    >>> list(t), np.allclose(t["combined"], [1, 2, 3]), np.allclose(t["RB"], [1, 2, 3])
-    (['all', 'combined', 'E', 'dphi', 'HD', 'RB'], True, True)
-    """
-    used = used or {}
-    out = {}
-    for method, q in quaternions.items():
-        if method == "true":
-            if true_points is None or true_reference is None:
-                raise ValueError("the 'true' pose needs true_points and true_reference")
-            out[method] = translation(true_points, true_reference, q, used=used.get(method))
-        else:
-            out[method] = translation(points, reference, q, used=used.get(method))
-    return out
-
-
-def tcpe_group_markers(result: ClusterResult) -> dict[str, np.ndarray]:
-    """The cluster markers that are a vertex of at least one TCPE of each group, frame by
-    frame: the markers a TCPE estimate rests on, for :func:`translations`' ``used``.
-
-    Parameters
-    ----------
-    result : ClusterResult with its per-TCPE arrays (``keep_tcpes=True``, or one chunk of
-        ``iter_chunks``).
-
-    Returns
-    -------
-    dict, group ('all', 'combined', 'E', 'dphi') -> (n_frames, n_markers) bool ndarray; 'all'
-    is every valid TCPE (where too few are valid the estimate is NaN anyway).
-
-    Raises
-    ------
-    ValueError : a result without its per-TCPE arrays.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from tcpe_cli.engine import analyse_cluster
-    >>> from tcpe_cli.segments import tcpe_group_markers
-    >>> X = np.array([[0.0, 0, 0], [50, 0, 0], [0, 40, 0], [10, 10, 30]])
-    >>> used = tcpe_group_markers(analyse_cluster(X[None], X, [0, 0, 1]))
-    >>> sorted(used), used["combined"].tolist()
-    (['E', 'all', 'combined', 'dphi'], [[True, True, True, True]])
-    """
-    if result.valid is None:
-        raise ValueError("the result holds no per-TCPE arrays: analyse with keep_tcpes=True")
-    triangles = np.asarray(result.triangles)
-    n_markers = int(triangles.max()) + 1
-    incidence = np.zeros((len(triangles), n_markers))
-    np.put_along_axis(incidence, triangles, 1.0, axis=1)  # TCPE -> its three vertices
-    members = {"all": result.valid, "combined": result.in_combined, "E": result.in_E,
-               "dphi": result.in_dphi}  # fmt: skip
-    return {group: (m.astype(np.float64) @ incidence) > 0 for group, m in members.items()}
-
-
 # --------------------------------------------------------------------------- reconstruction
 
 
@@ -627,12 +449,13 @@ class CardanAngles(NamedTuple):
     near_gimbal_lock: np.ndarray
 
 
-def _check_sequence(sequence: str) -> None:
+def check_sequence(sequence: str, option: str = "--joint") -> None:
+    """Refuse a sequence :func:`cardan_angles` does not take (SettingsError naming ``option``)."""
     if not (len(sequence) == 3 and set(sequence) <= set("XYZ")
             and sequence[0] != sequence[1] and sequence[1] != sequence[2]):  # fmt: skip
         raise SettingsError(
-            "a joint's sequence is three of X, Y, Z in upper case (intrinsic axes), no axis "
-            f"twice in a row, as 'YXZ' (Cardan) or 'YXY' (Euler), got '{sequence}'"
+            f"{option}: a joint's sequence is three of X, Y, Z in upper case (intrinsic "
+            f"axes), no axis twice in a row, as 'YXZ' (Cardan) or 'YXY' (Euler), got '{sequence}'"
         )
 
 
@@ -694,7 +517,7 @@ def cardan_angles(
     >>> near_lock.tolist()
     [False, True, False]
     """
-    _check_sequence(sequence)
+    check_sequence(sequence)
     q = np.asarray(q, dtype=np.float64)
     angles = np.full(q.shape[:-1] + (3,), np.nan)
     ok = np.isfinite(q).all(-1) & (np.abs(q).sum(-1) > 0)
@@ -776,7 +599,7 @@ def pose_errors(
     Parameters
     ----------
     q, q_true : (n_frames, 4) quaternions (w, x, y, z).
-    t, t_true : (n_frames, 3) ndarrays, mm (:func:`translations`).
+    t, t_true : (n_frames, 3) ndarrays, mm (``ClusterResult.translations``).
     point : (3,) ndarray, mm, optional: a point in the reference configuration at which the
         poses are compared, |(R p + t) - (R_true p + t_true)|. None compares the translations
         themselves, |t - t_true| (p = 0, the lab's origin).

@@ -32,6 +32,7 @@ __all__ = [
     "pooled_report",
     "table1",
     "trial_errors",
+    "trial_report",
 ]
 
 #: The rows of Table 1, in the paper's order.
@@ -63,12 +64,14 @@ class ReportKind(Enum):
     """What a report can say.
 
     ERRORS: Table 1 proper, errors against the reference markers' true angle. ANGLES: no reference
-    markers, so only each method's angle range. EMPTY: no trial could be processed.
+    markers, so only each method's angle range. EMPTY: no trial could be processed. SEGMENTS: a
+    trial (or batch) of several segments: each segment's own report in ``segments``.
     """
 
     ERRORS = "errors"
     ANGLES = "angles"
     EMPTY = "empty"
+    SEGMENTS = "segments"
 
 
 #: The sentence each kind of report without errors says instead, and its key in the JSON report.
@@ -115,6 +118,12 @@ class Report:
         where unknown.
     deformable_unreliable : why the deformable frames, and the RMSE over them, cannot be
         trusted (HD ill-conditioned or not available); None where they can.
+    segments : a SEGMENTS report's segments: name -> that segment's report (ERRORS where it has
+        truth markers, ANGLES where not); None otherwise.
+    poses : a segment's poses (:func:`tcpe_cli.bodies.pose_summary`: each marker's artefact,
+        the 3-D errors against the truth); None where no pose was asked for.
+    joints : a SEGMENTS trial report's joints: name -> {'proximal', 'distal', 'sequence',
+        'methods': method -> {'angle_N_min', 'angle_N_max' (deg), 'frames_near_gimbal_lock'}}.
     """
 
     kind: ReportKind
@@ -136,6 +145,9 @@ class Report:
     unavailable: dict[str, str] = field(default_factory=dict)
     hd_conditioning: dict[str, float] = field(default_factory=dict)
     deformable_unreliable: str | None = None
+    segments: dict[str, Report] | None = None
+    poses: dict | None = None
+    joints: dict | None = None
 
     @property
     def available(self) -> tuple[str, ...]:
@@ -184,6 +196,12 @@ class Report:
         if self.interrupted is not None:
             out["interrupted"] = self.interrupted
             out["unfinished"] = list(self.unfinished or [])
+        if self.poses is not None:
+            out["poses"] = self.poses
+        if self.segments is not None:
+            out["segments"] = {name: r.to_dict() for name, r in self.segments.items()}
+        if self.joints is not None:
+            out["joints"] = self.joints
         return out
 
 
@@ -208,6 +226,11 @@ class TrialErrors:
     unavailable : method -> why it cannot be estimated for this trial's cluster.
     hd_conditioning : the conditioning of the homogeneous fit (``TrialResult.hd_conditioning``).
     deformable_unreliable : why the deformable frames cannot be trusted, or None.
+    segment : the segment's name, where the trial has segments.
+    poses : the segment's pose summary (:func:`tcpe_cli.bodies.pose_summary`), or None.
+    segments : a trial of several segments: each one's TrialErrors (the fields above are then
+        the trial's: its name, frames and warnings); None otherwise.
+    joints : such a trial's joint summary (:attr:`Report.joints`), or None.
     """
 
     trial: str
@@ -224,6 +247,10 @@ class TrialErrors:
     unavailable: dict[str, str] = field(default_factory=dict)
     hd_conditioning: dict[str, float] = field(default_factory=dict)
     deformable_unreliable: str | None = None
+    segment: str | None = None
+    poses: dict | None = None
+    segments: list[TrialErrors] | None = None
+    joints: dict | None = None
 
 
 def _nanmax(a: np.ndarray) -> float:
@@ -398,9 +425,41 @@ def _pooled_conditioning(te: list[TrialErrors]) -> dict[str, float]:
     }
 
 
+def trial_report(te: TrialErrors, name: str | None = None, *,
+                 warnings: list[str] | None = None) -> Report:  # fmt: skip
+    """A trial's report: its Table 1 (:func:`table1`), or, for a trial of several segments,
+    a SEGMENTS report of each segment's Table 1 and poses, and the joints."""
+    name = name or te.trial
+    if te.segments is None:
+        report = table1([te], name, warnings=warnings)
+        report.poses = te.poses
+        return report
+    segments = {}
+    for seg in te.segments:
+        segments[seg.segment] = table1([seg], name, warnings=seg.warnings or None)
+        segments[seg.segment].poses = seg.poses
+    return _segments_report(name, te.frames, segments, warnings, te.joints)
+
+
+def _segments_report(name: str, frames: int, segments: dict[str, Report],
+                     warnings: list[str] | None, joints: dict | None = None) -> Report:  # fmt: skip
+    return Report(kind=ReportKind.SEGMENTS, trial=name, frames=frames, frames_compared=0,
+                  deformable_frames=0, deformable_rule="", methods={}, deformation={},
+                  frames_without={}, warnings=None if warnings is None else list(warnings),
+                  segments=segments, joints=joints)  # fmt: skip
+
+
 def pooled_report(te: list[TrialErrors], failures: list[tuple[str, str]] | None = None) -> Report:
-    """A batch's report: Table 1 over all frames of all trials, and a report per trial."""
-    report = table1(te, "pooled")
-    report.trials = [table1([t], t.trial) for t in te]
+    """A batch's report: Table 1 over all frames of all trials, and a report per trial; for
+    trials of several segments, such a report for each segment (its frames pooled over the
+    trials) and each trial's own (:func:`trial_report`)."""
+    if te and te[0].segments is not None:
+        names = [seg.segment for seg in te[0].segments]
+        segments = {name: pooled_report([s for t in te for s in t.segments if s.segment == name])
+                    for name in names}  # fmt: skip
+        report = _segments_report("pooled", sum(t.frames for t in te), segments, None)
+    else:
+        report = table1(te, "pooled")
+    report.trials = [trial_report(t) for t in te]
     report.failures = [{"file": f, "error": msg} for f, msg in (failures or [])]
     return report

@@ -18,6 +18,7 @@ from tcpe_cli.trial import Trial
 FRAME_COLUMNS = (
     ["frame", "time_s"] + [f"phi_{m}" for m in METHODS]
     + [f"q_{m}_{c}" for m in METHODS for c in "wxyz"]
+    + [f"t_{m}_{c}" for m in METHODS for c in "xyz"]
     + ["E_max_all", "E_max_combined", "E_HD", "dphi_max_all", "dphi_max_combined",
        "n_tcpe", "n_E", "n_dphi", "n_combined", "deformable"]
 )  # fmt: skip

@@ -29,9 +29,7 @@ from tcpe_cli.segments import (
     rms_and_max,
     static_frames,
     static_reference,
-    tcpe_group_markers,
     translation,
-    translations,
 )
 from tcpe_cli.trial import Trial
 
@@ -140,9 +138,7 @@ def test_exact_rigid_motion_recovers_poses_landmarks_markers_and_joint_angles(tw
     thigh = analyse_cluster(x_t, ref_t[:5], [0, 0, 1], true_points=motion.points[:, 10:],
                             true_reference=ref_pins - offset)  # fmt: skip
     shank = analyse_cluster(x_s, ref_s[:5], [0, 0, 1])
-    t_thigh = translations(x_t, ref_t[:5], thigh.quaternions, true_points=motion.points[:, 10:],
-                           true_reference=ref_pins - offset)  # fmt: skip
-    t_shank = translations(x_s, ref_s[:5], shank.quaternions)
+    t_thigh, t_shank = thigh.translations, shank.translations
     assert list(t_thigh) == ["true", *TCPE_METHODS, "HD", "RB"]
     t_p_shifted = s["t_p"] - np.einsum("fij,j->fi", s["R_p"], np.full(3, offset))
     for m, q in thigh.quaternions.items():
@@ -195,28 +191,36 @@ def test_translation_is_the_least_squares_one_frame_by_frame():
             residual = x[f, keep] - X[keep] @ R.T - t[f]
             assert np.allclose(residual.sum(0), 0, atol=1e-9)  # the least-squares optimum
             assert np.allclose(t[f], x[f, keep].mean(0) - R @ X[keep].mean(0))
-    with pytest.raises(ValueError, match="'true' pose needs true_points"):
-        translations(x, X, {"true": q})
 
 
-def test_tcpe_group_markers_are_the_vertices_of_each_groups_tcpes():
+def test_engine_translations_rest_on_each_estimates_markers():
+    """A TCPE group's translation is the least-squares one over the vertices of its TCPEs in
+    that frame (a marker that slides out of the groups no longer counts), HD's and RB's over
+    every visible marker, the truth's over its reference markers."""
     rng = np.random.default_rng(5)
     X = rng.normal(size=(6, 3)) * 50
     x = X + rng.normal(size=(30, 6, 3)) * 2.0
     x[:, 5] += np.linspace(0, 25, 30)[:, None]  # one marker slides: its TCPEs leave the groups
-    result = analyse_cluster(x, X, [0, 0, 1], keep_tcpes=True)
-    used = tcpe_group_markers(result)
+    x[4, 2] = np.nan
+    Y = rng.normal(size=(4, 3)) * 80
+    y = Y + rng.normal(size=(30, 4, 3)) * 0.1
+    result = analyse_cluster(x, X, [0, 0, 1], keep_tcpes=True, true_points=y, true_reference=Y)
     members = {"all": result.valid, "combined": result.in_combined, "E": result.in_E,
                "dphi": result.in_dphi}  # fmt: skip
+    left_out = 0
     for group, inside in members.items():
+        used = np.zeros((30, 6), dtype=bool)
         for f in range(30):
-            vertices = set(result.triangles[inside[f]].ravel().tolist())
-            assert used[group][f].tolist() == [m in vertices for m in range(6)], (group, f)
-    assert used["all"].all() and not used["combined"][-5:, 5].any()
-    t = translations(x, X, result.quaternions, used=used)
-    assert np.isfinite(t["combined"]).all()
-    with pytest.raises(ValueError, match="keep_tcpes=True"):
-        tcpe_group_markers(analyse_cluster(x, X, [0, 0, 1], keep_tcpes=False))
+            used[f, result.triangles[inside[f]].ravel()] = True
+        left_out += (~used[-5:, 5]).sum()
+        expected = translation(x, X, result.quaternions[group], used=used)
+        np.testing.assert_array_equal(result.translations[group], expected, err_msg=group)
+    assert left_out > 0 and np.isfinite(result.translations["combined"]).all()
+    for m in ("HD", "RB"):
+        np.testing.assert_array_equal(result.translations[m],
+                                      translation(x, X, result.quaternions[m]))  # fmt: skip
+    np.testing.assert_array_equal(result.translations["true"],
+                                  translation(y, Y, result.quaternions["true"]))  # fmt: skip
 
 
 # --------------------------------------------------------------------------- joints
@@ -335,7 +339,7 @@ def test_static_of_the_trials_own_frame_k_is_its_ref_frame_k(lhip):
     by_static = analyse_cluster(x, reference, [0, 0, 1], keep_tcpes=False)
     for m, q in by_frame.quaternions.items():
         np.testing.assert_allclose(by_static.quaternions[m], q, atol=1e-12, equal_nan=True)
-    t = translations(x, reference, by_static.quaternions)
+    t = by_static.translations
     for m in t:  # the reference frame's own pose is the identity
         assert np.abs(t[m][37]).max() < 1e-9, m
 
@@ -370,7 +374,7 @@ def test_real_rigid_box_landmarks_reconstructed_within_its_noise():
         ("moved", np.einsum("fij,fmj->fmi", R, still) + shift[:, None]),
     ):
         est = analyse_cluster(x[:, :6], ref[:6], [0, 0, 1])
-        t = translations(x[:, :6], ref[:6], est.quaternions)
+        t = est.translations
         results[name] = {m: artefact_distance(x[:, 6:], reconstruct(q, t[m], ref[6:]))
                          for m, q in est.quaternions.items()}  # fmt: skip
     for m, d in results["still"].items():
@@ -392,8 +396,7 @@ def test_real_static_and_motion_pair_knee(lhip):
     measured = lhip.points[:, [idx["LKNE"], idx["LANK"]]]
     thigh = analyse_cluster(x_t, ref_t[:5], [0, 0, 1])
     shank = analyse_cluster(x_s, ref_s[:5], [0, 0, 1])
-    t_t = translations(x_t, ref_t[:5], thigh.quaternions)
-    t_s = translations(x_s, ref_s[:5], shank.quaternions)
+    t_t, t_s = thigh.translations, shank.translations
     for m in thigh.quaternions:
         knee_t = artefact_distance(
             measured[:, :1], reconstruct(thigh.quaternions[m], t_t[m], ref_t[5:])

@@ -21,6 +21,7 @@ import numpy as np
 from ..process import available_cores
 from .groups import normalise, relative_rotation_norms, select_group
 from .lsq import cluster_fits
+from .poses import group_vertices, translation
 from .rotations import angle_about_axis_cf, angle_about_axis_quat, karcher_mean_cf, matrix_from_quat
 from .tcpe import kinematics_cf, triangle_indices
 
@@ -117,7 +118,9 @@ class ClusterResult:
     ``converged`` False where a group's Karcher mean reached max_iter; ``HD_conditioning`` the
     smallest over the largest eigenvalue of sum dX (x) dX over the markers visible in the frame
     (NaN with fewer than 4), how far from planar the homogeneous fit's reference configuration
-    is (``lsq.HD_CONDITIONING_LIMIT``).
+    is (``lsq.HD_CONDITIONING_LIMIT``); ``translations[m]`` (n_frames, 3), mm, the translation t
+    of each estimate's pose x = R X + t (eq. 1), least-squares for its rotation (:mod:`.poses`);
+    NaN where the method has no estimate.
 
     Per frame and TCPE (n_frames, n_tcpes), None when not kept: ``valid``, ``E_norm``,
     ``phi`` (deg), ``dphi_norm`` (deg), ``N_E``, ``N_dphi``, ``N_combined``, ``in_E``,
@@ -156,6 +159,7 @@ class ClusterResult:
     dphi_max: dict[str, np.ndarray]
     converged: np.ndarray
     HD_conditioning: np.ndarray | None = None
+    translations: dict[str, np.ndarray] | None = None
     valid: np.ndarray | None = None
     E_norm: np.ndarray | None = None
     phi: np.ndarray | None = None
@@ -394,6 +398,7 @@ def _analyse_chunk(
     quaternions["HD"], quaternions["RB"] = fits["HD"], fits["RB"]
     if y is not None:
         quaternions = {"true": fits["true"], **quaternions}
+    translations = _translations(x, X, y, Y, quaternions, in_group, triangles)
     names = list(quaternions)
     all_angles = np.degrees(angle_about_axis_quat(np.stack([quaternions[m] for m in names], 1), a3))
     angles = {m: all_angles[:, k] for k, m in enumerate(names)}
@@ -416,6 +421,7 @@ def _analyse_chunk(
         dphi_max=dphi_max,
         converged=converged,
         HD_conditioning=fits["HD_conditioning"],
+        translations=translations,
     )
     if keep_tcpes:  # (n_frames, n_tcpes), as the outputs are
         result.valid = valid.T
@@ -427,6 +433,20 @@ def _analyse_chunk(
         result.in_combined = in_group["combined"].T
     result.counts = frame_counts(result)
     return result
+
+
+def _translations(x, X, y, Y, quaternions, in_group, triangles) -> dict[str, np.ndarray]:
+    """Each estimate's translation t = c(x) - R c(X) (eq. 20) over the markers it rests on: a
+    TCPE group's vertices, the fits' visible markers, the truth's reference markers."""
+    out = {}
+    for m, q in quaternions.items():
+        if m == "true":
+            out[m] = translation(y, Y, q)
+        elif m in in_group:
+            out[m] = translation(x, X, q, used=group_vertices(in_group[m], triangles, len(X)))
+        else:
+            out[m] = translation(x, X, q)
+    return out
 
 
 def _masked_max(values: np.ndarray, mask: np.ndarray) -> np.ndarray:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import io
 import os
+from collections.abc import Sequence
 from itertools import pairwise
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -44,6 +45,7 @@ from .figure_data import (
 from .html import trial_html
 
 if TYPE_CHECKING:
+    from ..bodies import JointResult
     from ..pipeline import TrialResult
     from ..table1 import Report
     from .paths import OutputPaths
@@ -58,7 +60,9 @@ __all__ = [
     "combined_shares",
     "deformed_window",
     "draw_figure",
+    "draw_joints",
     "render_trial_figures",
+    "write_segment_figures",
     "write_trial_figures",
 ]
 
@@ -120,7 +124,8 @@ def write_trial_figures(tr: TrialResult, report: Report, paths: OutputPaths,
 
 
 def render_trial_figures(tr: TrialResult, name: str | None = None,
-                         data: FigureData | None = None) -> dict[str, bytes]:  # fmt: skip
+                         data: FigureData | None = None, *, segment: str | None = None
+                         ) -> dict[str, bytes]:  # fmt: skip
     """The four figures of a trial as PNG bytes: 'angles', 'strain', 'rotation', 'selection'.
 
     Parameters
@@ -128,6 +133,7 @@ def render_trial_figures(tr: TrialResult, name: str | None = None,
     tr : TrialResult.
     name : the trial's name for the titles when the trial has no source file.
     data : FigureData, as :func:`write_trial_figures`.
+    segment : the segment's name, added to the titles (a trial of several segments).
 
     Returns
     -------
@@ -135,20 +141,93 @@ def render_trial_figures(tr: TrialResult, name: str | None = None,
     """
     if data is None:
         data = summarise_trial(tr)
-    out = {}
-    for key in FIGURE_SIZES:
-        fig = draw_figure(key, tr, name, data)
-        try:
-            buf = io.BytesIO()
-            fig.savefig(buf, format="png", dpi=DPI)
-            out[key] = buf.getvalue()
-        finally:
-            fig.clear()  # drop the artists now, not at the next garbage collection
-    return out
+    return {key: _png(draw_figure(key, tr, name, data, segment=segment)) for key in FIGURE_SIZES}
+
+
+def _png(fig: Figure) -> bytes:
+    try:
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=DPI)
+        return buf.getvalue()
+    finally:
+        fig.clear()  # drop the artists now, not at the next garbage collection
+
+
+def write_segment_figures(trs: Sequence[TrialResult], data: Sequence[FigureData],
+                          joints: Sequence[JointResult], report: Report,
+                          paths: OutputPaths) -> None:  # fmt: skip
+    """Write the figures of a trial of several segments, each segment's four named
+    ``<segment>-<figure>``, the joints' angles (``joints``), and its HTML report, atomically.
+
+    Every figure is rendered in memory before the first file is written."""
+    pngs = {}
+    for tr, d in zip(trs, data):
+        segment = tr.selection.segment
+        for key, png in render_trial_figures(tr, report.trial, d, segment=segment).items():
+            pngs[f"{segment}-{key}"] = png
+    if joints:
+        pngs["joints"] = _png(draw_joints(joints, trs[0].trial.times, _title_name(trs[0], report.trial)))
+    for key, png in pngs.items():
+        with atomic_path(paths.figures[key]) as tmp:
+            tmp.write_bytes(png)
+    write_text_atomic(paths.report_html, trial_html(report, pngs))
+
+
+def _title_name(tr: TrialResult, name: str | None) -> str:
+    if tr.trial.source is not None:
+        return _plain(Path(tr.trial.source).stem)
+    return _plain(name or "trial")
+
+
+#: The joints' figure: the methods drawn, how, in the order of the legend.
+_JOINT_STYLES = (
+    ("true", "true (rigid reference markers)", "-"),
+    ("all", "group of all TCPEs", "--"),
+    ("combined", "combined group (filtered TCPEs)", "-"),
+    ("HD", "homogeneous deformation (HD)", "--"),
+    ("RB", "rigid body (RB)", "--"),
+)
+
+
+def draw_joints(joints: Sequence[JointResult], times: np.ndarray, name: str) -> Figure:
+    """The joints' angles by method: a row a joint, a column an angle of its sequence.
+
+    Parameters
+    ----------
+    joints : the trial's JointResults.
+    times : (n_frames,) s.
+    name : the trial's name, for the title.
+    """
+    fig = Figure(figsize=(12.0, 3.2 * len(joints) + 0.8), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(len(joints), 3, squeeze=False)
+    for row, j in zip(axes, joints):
+        sequence = j.joint.sequence
+        for k, ax in enumerate(row):
+            for key, label, ls in _JOINT_STYLES:
+                if key in j.angles:
+                    x, (y,) = _per_frame(times, j.angles[key][:, k])
+                    _plot(ax, x, y, ls, color=_COLOURS[key], lw=1.4, label=label)
+            ax.set_title(f"{_plain(j.joint.name)}: angle {k + 1} ({sequence[k]} of {sequence})")
+            ax.set_xlabel("time [s]")
+            ax.set_ylabel("angle [deg]")
+            ax.grid(True, lw=0.4, alpha=0.5)
+        near = sum(int(v.sum()) for v in j.near_gimbal_lock.values())
+        if near:
+            row[1].text(0.02, 0.02, f"{near} method-frames near gimbal lock", fontsize=8,
+                        transform=row[1].transAxes, color="0.3")  # fmt: skip
+    axes[0][0].legend(fontsize=8, loc="best")
+    fig.suptitle(f"{name}: joint angles since the reference posture, by method "
+                 "(R_joint = R_proximal^T R_distal)")  # fmt: skip
+    if len(times) < 3:
+        for ax in fig.axes:
+            for line in ax.get_lines():
+                line.set_marker("o")
+    return fig
 
 
 def draw_figure(key: str, tr: TrialResult, name: str | None = None,
-                data: FigureData | None = None) -> Figure:  # fmt: skip
+                data: FigureData | None = None, *, segment: str | None = None) -> Figure:  # fmt: skip
     """One of a trial's figures, drawn on an Agg canvas (not registered with pyplot).
 
     Parameters
@@ -176,9 +255,12 @@ def draw_figure(key: str, tr: TrialResult, name: str | None = None,
         )
     if tr.trial.source is not None:
         name = Path(tr.trial.source).stem
+    name = name or "trial"
+    if segment is not None:
+        name = f"{name}, {segment}"
     fig = Figure(figsize=FIGURE_SIZES[key], dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
-    draw[key](fig, tr, data, _plain(name or "trial"))
+    draw[key](fig, tr, data, _plain(name))
     if tr.trial.n_frames < 3:  # a line through one or two frames: show its points
         for ax in fig.axes:
             for line in ax.get_lines():

@@ -157,8 +157,50 @@ def _summary(report: Report) -> list[str]:
     ]
 
 
+def _poses_html(poses: dict) -> list[str]:
+    """A segment's poses: each point's distance from its reconstruction, the 3-D errors."""
+    out = [f"<h3>Markers and landmarks reconstructed ({escape(poses['pose_method'])})</h3>",
+           _table(["point", "kind", "frames", "RMS [mm]", "max [mm]"],
+                  [[escape(label), row["kind"], str(row["frames"]), format_number(row["rms_mm"]),
+                    format_number(row["max_mm"])] for label, row in poses["points"].items()],
+                  numeric_from=2)]  # fmt: skip
+    errors = poses.get("errors_3d")
+    if errors:
+        out += ["<h3>3-D errors against the truth markers</h3>", _table(
+            ["method", "frames", "angle RMS [deg]", "angle max [deg]", "translation RMS [mm]",
+             "translation max [mm]", "at the centroid RMS [mm]", "at the centroid max [mm]"],
+            [[m, str(r["frames"]), *(format_number(r[k]) for k in (
+                "angle_rms_deg", "angle_max_deg", "translation_rms_mm", "translation_max_mm",
+                "centroid_rms_mm", "centroid_max_mm"))] for m, r in errors.items()])]  # fmt: skip
+    return out
+
+
+def _joints_html(joints: dict) -> list[str]:
+    out = ["<h2>Joints</h2>"]
+    for name, j in joints.items():
+        seq = j["sequence"]
+        out += [(f"<h3>{escape(name)} ({escape(j['proximal'])} -&gt; {escape(j['distal'])}, "
+                 f"{escape(seq)})</h3>"), _table(
+            ["method", "frames", *(f"{seq[k]} angle {k + 1} range [deg]" for k in range(3)),
+             "near gimbal lock"],
+            [[m, str(r["frames"]), *(format_range(r[f"angle_{k}_min"], r[f"angle_{k}_max"])
+                                     for k in (1, 2, 3)), str(r["frames_near_gimbal_lock"])]
+             for m, r in j["methods"].items()])]  # fmt: skip
+    return out
+
+
 def _report_body(report: Report) -> list[str]:
-    """Summary, Table 1, deformation and missing estimates: what trial and batch pages share."""
+    """Summary, Table 1, deformation and missing estimates: what trial and batch pages share;
+    for a report of several segments, each segment's, and the joints."""
+    if report.kind is ReportKind.SEGMENTS:
+        out = []
+        for name, segment in (report.segments or {}).items():
+            out.append(f"<h2>Segment {escape(name)}</h2>")
+            out += [line.replace("<h2>", "<h3>").replace("</h2>", "</h3>")
+                    for line in _report_body(segment)]  # fmt: skip
+        if report.joints:
+            out += _joints_html(report.joints)
+        return out
     out = _summary(report)
     out += ["<h2>Table 1</h2>", table1_html(report)]
     if report.kind is ReportKind.EMPTY:
@@ -181,6 +223,8 @@ def _report_body(report: Report) -> list[str]:
         out += [f"<li>{escape(f'{v} of {frames} frames {WITHOUT_WORDS.get(k, k)}')}</li>"
                 for k, v in missing.items()]  # fmt: skip
         out += ["</ul>"]
+    if report.poses is not None:
+        out += _poses_html(report.poses)
     return out
 
 
@@ -264,8 +308,10 @@ def batch_html(pooled_report: Report, trial_pages: list[tuple[str, str | None]])
     rows = _trial_rows(pooled_report, trial_pages)
     if rows:
         body.append("<h2>Trials</h2>")
-        no_ref = pooled_report.kind is ReportKind.ANGLES
-        if no_ref:
+        no_ref = pooled_report.kind in (ReportKind.ANGLES, ReportKind.SEGMENTS)
+        if pooled_report.kind is ReportKind.SEGMENTS:
+            header = ["trial", "frames"]
+        elif no_ref:
             header = ["trial", "frames", "max ||E||_HD"]
         else:
             header = ["trial", "frames", "compared"] + [f"RMSE {m} [deg]" for m in TABLE_METHODS]
@@ -276,6 +322,8 @@ def batch_html(pooled_report: Report, trial_pages: list[tuple[str, str | None]])
                 cell = f'<a href="{escape(quote(href, safe="/"))}">{cell}</a>'
             if t is None:
                 table_rows.append([cell] + ["-"] * (len(header) - 1))
+            elif pooled_report.kind is ReportKind.SEGMENTS:
+                table_rows.append([cell, str(t.frames)])
             elif no_ref:
                 table_rows.append([cell, str(t.frames), format_number(t.deformation["E_HD_max"], 3)])
             else:

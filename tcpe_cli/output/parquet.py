@@ -5,9 +5,10 @@ degrees."""
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
-from typing import ClassVar, Self
+from typing import TYPE_CHECKING, ClassVar, Self
 
 import numpy as np
 import pyarrow as pa
@@ -17,12 +18,19 @@ from ..engine import METHODS, ClusterResult
 from ..files import atomic_path
 from ..pipeline import TrialResult
 
+if TYPE_CHECKING:
+    from ..bodies import JointResult, SegmentPoints
+
 __all__ = [
     "DEFORMABLE_UNRELIABLE_KEY",
     "METADATA_KEY",
     "TriangleTableWriter",
     "frame_table",
+    "joints_table",
+    "markers_table",
+    "segments_frame_table",
     "write_frames",
+    "write_table",
 ]
 
 #: The key of the settings JSON in the Parquet files' key-value metadata.
@@ -98,6 +106,11 @@ def frame_table(tr: TrialResult, metadata: dict | None = None) -> pa.Table:
         q = r.quaternions.get(m, np.full((n, 4), np.nan))
         for k, c in enumerate("wxyz"):
             cols[f"q_{m}_{c}"] = q[:, k]
+    translations = r.translations or {}
+    for m in METHODS:
+        t = translations.get(m, np.full((n, 3), np.nan))
+        for k, c in enumerate("xyz"):
+            cols[f"t_{m}_{c}"] = t[:, k]
     cols["E_max_all"] = r.E_max["all"]
     cols["E_max_combined"] = r.E_max["combined"]
     cols["E_HD"] = r.E_HD
@@ -118,10 +131,104 @@ def frame_table(tr: TrialResult, metadata: dict | None = None) -> pa.Table:
     return table
 
 
-def write_frames(tr: TrialResult, path: str | Path, metadata: dict) -> None:
+def segments_frame_table(trs: Sequence[TrialResult], metadata: dict | None = None) -> pa.Table:
+    """The per-frame table of a trial of several segments: one row a frame and segment, the
+    segments one after the other, each as :func:`frame_table` with a ``segment`` column after
+    ``time_s``. Why a segment's deformable frames cannot be trusted is in the metadata's
+    segment entry (a column's metadata is one for all segments)."""
+    tables = []
+    for tr in trs:
+        table = frame_table(tr).replace_schema_metadata(None)
+        k = table.schema.get_field_index("deformable")
+        table = table.cast(table.schema.set(k, table.schema.field(k).remove_metadata()))
+        name = _arrow_strings([tr.selection.segment])
+        index = pa.array(np.zeros(table.num_rows, dtype=np.int32))
+        segment = pa.DictionaryArray.from_arrays(index, name)
+        tables.append(table.add_column(2, "segment", segment))
+    table = pa.concat_tables(tables, promote_options="permissive").combine_chunks()
+    table = table.set_column(2, "segment", table.column("segment").unify_dictionaries())
+    if metadata is not None:
+        table = table.replace_schema_metadata({METADATA_KEY: json.dumps(metadata)})
+    return table
+
+
+def write_table(table: pa.Table, path: str | Path) -> None:
+    """Write a table atomically, the columns that repeat dictionary-encoded."""
     with atomic_path(path) as tmp:
-        table = frame_table(tr, metadata)
         pq.write_table(table, tmp, use_dictionary=_dictionary_columns(table.schema))
+
+
+def write_frames(tr: TrialResult, path: str | Path, metadata: dict) -> None:
+    write_table(frame_table(tr, metadata), path)
+
+
+def _repeat_strings(texts: Sequence[str], index: np.ndarray) -> pa.DictionaryArray:
+    return pa.DictionaryArray.from_arrays(_arrow(index.astype(np.int32)), _arrow_strings(texts))
+
+
+def markers_table(points: Sequence[SegmentPoints], frames: np.ndarray, times: np.ndarray,
+                  metadata: dict | None = None) -> pa.Table:  # fmt: skip
+    """One row a frame and point (frame-major, the segments' points in order): ``frame``,
+    ``time_s``, ``segment``, ``point``, ``kind``, the reconstruction ``x``, ``y``, ``z``, the
+    measurement ``x_measured``, ``y_measured``, ``z_measured`` (NaN where not measured) and
+    ``distance_mm`` between them."""
+    n_frames = len(frames)
+    segments = [p.segment for p in points]
+    seg_of = np.concatenate([np.full(len(p.labels), k) for k, p in enumerate(points)])
+    labels = [label for p in points for label in p.labels]
+    kinds = [kind for p in points for kind in p.kinds]
+    n_points = len(labels)
+    rec = np.concatenate([p.reconstructed for p in points], axis=1).reshape(-1, 3)
+    mea = np.concatenate([p.measured for p in points], axis=1).reshape(-1, 3)
+    dist = np.concatenate([p.distance for p in points], axis=1).ravel()
+    kind_names = ["marker", "landmark"]
+    columns = {
+        "frame": _arrow(np.repeat(frames.astype(np.int64), n_points)),
+        "time_s": _arrow(np.repeat(times, n_points)),
+        "segment": _repeat_strings(segments, np.tile(seg_of, n_frames)),
+        "point": _repeat_strings(labels, np.tile(np.arange(n_points), n_frames)),
+        "kind": _repeat_strings(kind_names, np.tile([kind_names.index(k) for k in kinds], n_frames)),
+    }  # fmt: skip
+    for k, c in enumerate("xyz"):
+        columns[c] = _arrow(rec[:, k])
+    for k, c in enumerate("xyz"):
+        columns[f"{c}_measured"] = _arrow(mea[:, k])
+    columns["distance_mm"] = _arrow(dist)
+    table = pa.table(columns)
+    if metadata is not None:
+        table = table.replace_schema_metadata({METADATA_KEY: json.dumps(metadata)})
+    return table
+
+
+def joints_table(joints: Sequence[JointResult], frames: np.ndarray, times: np.ndarray,
+                 metadata: dict | None = None) -> pa.Table:  # fmt: skip
+    """One row a frame, joint and method (frame-major): ``frame``, ``time_s``, ``joint``,
+    ``method``, ``angle_1``, ``angle_2``, ``angle_3`` (degrees, in the joint's sequence's
+    order), ``q_w``, ``q_x``, ``q_y``, ``q_z``, ``near_gimbal_lock``; each joint's sequence in
+    the metadata (``joints``)."""
+    n_frames = len(frames)
+    names = [j.joint.name for j in joints]
+    pairs = [(k, m) for k, j in enumerate(joints) for m in j.angles]
+    n = len(pairs)
+    angles = np.stack([joints[k].angles[m] for k, m in pairs], axis=1).reshape(-1, 3)
+    q = np.stack([joints[k].quaternions[m] for k, m in pairs], axis=1).reshape(-1, 4)
+    near = np.stack([joints[k].near_gimbal_lock[m] for k, m in pairs], axis=1).ravel()
+    columns = {
+        "frame": _arrow(np.repeat(frames.astype(np.int64), n)),
+        "time_s": _arrow(np.repeat(times, n)),
+        "joint": _repeat_strings(names, np.tile([k for k, _ in pairs], n_frames)),
+        "method": _repeat_strings(list(METHODS), np.tile([METHODS.index(m) for _, m in pairs], n_frames)),
+    }  # fmt: skip
+    for k in range(3):
+        columns[f"angle_{k + 1}"] = _arrow(angles[:, k])
+    for k, c in enumerate("wxyz"):
+        columns[f"q_{c}"] = _arrow(q[:, k])
+    columns["near_gimbal_lock"] = _arrow(near)
+    table = pa.table(columns)
+    meta = dict(metadata or {})
+    meta["joints"] = {j.joint.name: {"proximal": j.joint.proximal, "distal": j.joint.distal,
+                                     "sequence": j.joint.sequence} for j in joints}  # fmt: skip
+    return table.replace_schema_metadata({METADATA_KEY: json.dumps(meta)})
 
 
 class TriangleTableWriter:

@@ -18,9 +18,11 @@ __all__ = [
     "format_number",
     "format_range",
     "format_with_pct",
+    "joints_markdown",
     "method_label",
     "missing_counts",
     "paper_comparison_markdown",
+    "poses_markdown",
     "report_json",
     "report_markdown",
     "rmse_cell",
@@ -169,7 +171,8 @@ def conditioning_sentence(report: Report) -> str | None:
     if not c or not (np.isfinite(c["reference_frame"]) or c["frames_with_HD"]):
         return None
     pooled = report.trials is not None
-    where = "the least of the trials' reference frames" if pooled else "the reference frame"
+    where = ("the least of the trials' reference configurations" if pooled
+             else "the reference configuration")  # fmt: skip
     ratio = lambda x: f"{x:.2e}" if np.isfinite(x) else "-"
     return (
         "Conditioning of the homogeneous fit (smallest / largest eigenvalue of sum dX (x) dX, "
@@ -179,8 +182,90 @@ def conditioning_sentence(report: Report) -> str | None:
     )
 
 
+def poses_markdown(poses: dict, level: str = "##") -> list[str]:
+    """A segment's poses as Markdown lines: each point's distance from its reconstruction and,
+    with truth markers, the 3-D errors of each method."""
+    out = [f"{level} Markers and landmarks reconstructed ({poses['pose_method']})", "",
+           ("Distance between each measured point and its reconstruction by the pose: the "
+            "soft-tissue artefact of a cluster marker as the method sees it, the reconstruction "
+            "error of a landmark worn in the trial."), "",
+           "| point | kind | frames | RMS [mm] | max [mm] |", "|---|---|---|---|---|"]  # fmt: skip
+    for label, row in poses["points"].items():
+        out.append(f"| {label} | {row['kind']} | {row['frames']} | "
+                   f"{format_number(row['rms_mm'])} | {format_number(row['max_mm'])} |")  # fmt: skip
+    out.append("")
+    errors = poses.get("errors_3d")
+    if errors:
+        out += [f"{level} 3-D errors against the truth markers", "",
+                ("Angle: the geodesic angle between R_method and R_true. Translation: "
+                 "|t_method - t_true|. At the centroid: the distance between where the two poses "
+                 "put the cluster's centroid."), "",
+                ("| method | frames | angle RMS [deg] | angle max [deg] | translation RMS [mm] | "
+                 "translation max [mm] | at the centroid RMS [mm] | at the centroid max [mm] |"),
+                "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+        for m, row in errors.items():
+            out.append(
+                f"| {m} | {row['frames']} | {format_number(row['angle_rms_deg'])} | "
+                f"{format_number(row['angle_max_deg'])} | "
+                f"{format_number(row['translation_rms_mm'])} | "
+                f"{format_number(row['translation_max_mm'])} | "
+                f"{format_number(row['centroid_rms_mm'])} | {format_number(row['centroid_max_mm'])} |"
+            )
+        out.append("")
+    return out
+
+
+def joints_markdown(joints: dict) -> list[str]:
+    """The joints' angle ranges by method, as Markdown lines."""
+    out = ["## Joints", "",
+           ("Angles since the reference posture (R_joint = R_proximal^T R_distal), intrinsic, in "
+            "each joint's sequence."), ""]  # fmt: skip
+    for name, j in joints.items():
+        seq = j["sequence"]
+        out += [f"### {name} ({j['proximal']} -> {j['distal']}, {seq})", "",
+                (f"| method | frames | {seq[0]} angle 1 range [deg] | {seq[1]} angle 2 range "
+                 f"[deg] | {seq[2]} angle 3 range [deg] | near gimbal lock |"),
+                "|---|---|---|---|---|---|"]  # fmt: skip
+        for m, row in j["methods"].items():
+            ranges = " | ".join(format_range(row[f"angle_{k}_min"], row[f"angle_{k}_max"])
+                                for k in (1, 2, 3))  # fmt: skip
+            out.append(f"| {m} | {row['frames']} | {ranges} | {row['frames_near_gimbal_lock']} |")
+        out.append("")
+    return out
+
+
+def _segments_markdown(report: Report) -> str:
+    """A report of several segments: each segment's report under its heading, the joints."""
+    out = [f"# TCPE report: {report.trial}", ""]
+    if report.interrupted is not None:
+        out += [(f"**Partial report**: the batch was interrupted ({report.interrupted}); "
+                 f"{len(report.unfinished or [])} trials were not processed: "
+                 f"{', '.join(report.unfinished or [])}."), ""]  # fmt: skip
+    if report.settings is not None:
+        out += ["Settings: " + "; ".join(f"{k} = {json.dumps(v)}"
+                                         for k, v in report.settings.items()), ""]  # fmt: skip
+    out += [f"{report.frames} frames; segments: {', '.join(report.segments or {})}.", ""]
+    for name, segment in (report.segments or {}).items():
+        body = report_markdown(segment).split("\n")[2:]  # without its title
+        out += [f"## Segment {name}", ""]
+        out += [f"#{line}" if line.startswith("#") else line for line in body]
+    if report.joints:
+        out += joints_markdown(report.joints)
+    if report.warnings:
+        out += ["## Notes", ""] + [f"- {w}" for w in report.warnings] + [""]
+    if report.failures:
+        out += ["## Files that failed", ""]
+        out += [f"- {f['error']}" if str(f["file"]) in f["error"] else f"- {f['file']}: {f['error']}"
+                for f in report.failures]  # fmt: skip
+        out += [""]
+    return "\n".join(out)
+
+
 def report_markdown(report: Report) -> str:
-    """The whole report as Markdown: Table 1, the deformation, counts, per-trial rows, failures."""
+    """The whole report as Markdown: Table 1, the deformation, counts, per-trial rows, failures;
+    a report of several segments, each segment's."""
+    if report.kind is ReportKind.SEGMENTS:
+        return _segments_markdown(report)
     out = [f"# TCPE report: {report.trial}", ""]
     if report.interrupted is not None:  # a batch stopped early
         out += [(f"**Partial report**: the batch was interrupted ({report.interrupted}); "
@@ -221,6 +306,8 @@ def report_markdown(report: Report) -> str:
         out += ["## Frames without an estimate", ""]
         out += [f"- {v} of {report.frames} frames {WITHOUT_WORDS[k]}" for k, v in missing.items()]
         out += [""]
+    if report.poses is not None:
+        out += poses_markdown(report.poses)
     if report.warnings:
         out += ["## Notes", ""] + [f"- {w}" for w in report.warnings] + [""]
     if report.trials:

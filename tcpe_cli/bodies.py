@@ -1,0 +1,246 @@
+"""The segments of an analysed trial as bodies: each one's markers and landmarks reconstructed
+from its pose, its joints with the others, and what a report says of them.
+
+The pipeline (:mod:`tcpe_cli.pipeline`) gives each segment's :class:`TrialResult`, whose
+engine result holds every estimate's pose x = R X + t (``quaternions`` and ``translations``);
+the geometry is :mod:`tcpe_cli.segments`'. Nothing here reads or writes files.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .engine import METHODS
+from .pipeline import Joint, TrialResult
+from .segments import (
+    artefact_distance,
+    cardan_angles,
+    joint_rotation,
+    pose_errors,
+    reconstruct,
+    rms_and_max,
+)
+
+__all__ = [
+    "ExportedPoints",
+    "JointResult",
+    "SegmentPoints",
+    "export_points",
+    "joint_results",
+    "joint_summary",
+    "pose_summary",
+    "segment_points",
+]
+
+
+@dataclass(frozen=True)
+class SegmentPoints:
+    """A segment's cluster markers and landmarks, reconstructed by one estimate's pose.
+
+    Attributes
+    ----------
+    segment : the segment's name.
+    method : the estimate whose pose reconstructs them (``--pose-method``).
+    labels : the points' labels: the cluster's markers (the trial's labels), then the
+        landmarks (the static's, or the trial's without a static).
+    kinds : 'marker' or 'landmark', one a point.
+    reconstructed : (n_frames, n_points, 3) mm, x = R X + t; NaN in frames without a pose.
+    measured : (n_frames, n_points, 3) mm, the trial's own trajectory; NaN where missing and for
+        a landmark the trial does not hold.
+    distance : (n_frames, n_points) mm, |measured - reconstructed|: a marker's soft-tissue
+        artefact as the estimate sees it, or a worn landmark's reconstruction error.
+    """
+
+    segment: str
+    method: str
+    labels: tuple[str, ...]
+    kinds: tuple[str, ...]
+    reconstructed: np.ndarray
+    measured: np.ndarray
+    distance: np.ndarray
+
+
+def segment_points(tr: TrialResult, method: str) -> SegmentPoints:
+    """Reconstruct a segment's markers and landmarks with the pose of ``method``.
+
+    Examples
+    --------
+    >>> from tcpe_cli.pipeline import Settings, prepare
+    >>> from tcpe_cli.simulate import simulate_trial
+    >>> trial = simulate_trial(1, n_cycles=1)
+    >>> tr = prepare(trial, Settings(landmarks="markers3")).run()
+    >>> points = segment_points(tr, "combined")
+    >>> points.kinds[-1], points.reconstructed.shape == (trial.n_frames, 8, 3)
+    ('landmark', True)
+    """
+    sel, trial = tr.selection, tr.trial
+    q = tr.result.quaternions[method]
+    t = tr.result.translations[method]
+    local = np.concatenate([sel.configuration, sel.landmark_configuration.reshape(-1, 3)])
+    reconstructed = reconstruct(q, t, local)
+    measured = np.full_like(reconstructed, np.nan)
+    measured[:, : len(sel.cluster)] = trial.points[:, sel.cluster]
+    for k, index in enumerate(sel.landmark_measured):
+        if index is not None:
+            measured[:, len(sel.cluster) + k] = trial.points[:, index]
+    labels = tuple(trial.labels[i] for i in sel.cluster) + tuple(sel.landmarks)
+    kinds = ("marker",) * len(sel.cluster) + ("landmark",) * len(sel.landmarks)
+    return SegmentPoints(sel.segment, method, labels, kinds, reconstructed, measured,
+                         artefact_distance(measured, reconstructed))  # fmt: skip
+
+
+@dataclass(frozen=True)
+class JointResult:
+    """A joint's rotation and angles by every estimate both of its segments have.
+
+    Attributes
+    ----------
+    joint : the Joint (its name, segments and sequence).
+    quaternions : method -> (n_frames, 4), R_joint = R_proximal^T R_distal (w, x, y, z).
+    angles : method -> (n_frames, 3) degrees, in the sequence's order.
+    near_gimbal_lock : method -> (n_frames,) bool, the middle angle near its singular value.
+    """
+
+    joint: Joint
+    quaternions: dict[str, np.ndarray]
+    angles: dict[str, np.ndarray]
+    near_gimbal_lock: dict[str, np.ndarray]
+
+
+def joint_results(results: Mapping[str, TrialResult], joints: Sequence[Joint]
+                  ) -> list[JointResult]:  # fmt: skip
+    """Every joint's rotation and angles, for each method both segments have (the truth only
+    where both have truth markers), in the order of :data:`~tcpe_cli.engine.METHODS`."""
+    out = []
+    for joint in joints:
+        proximal = results[joint.proximal].result.quaternions
+        distal = results[joint.distal].result.quaternions
+        quaternions, angles, near = {}, {}, {}
+        for m in METHODS:
+            if m in proximal and m in distal:
+                quaternions[m] = joint_rotation(proximal[m], distal[m])
+                angles[m], near[m] = cardan_angles(quaternions[m], joint.sequence)
+        out.append(JointResult(joint, quaternions, angles, near))
+    return out
+
+
+def pose_summary(tr: TrialResult, points: SegmentPoints) -> dict:
+    """What a report says of a segment's poses.
+
+    Returns
+    -------
+    dict with 'pose_method'; 'points': label -> {'kind', 'frames' (frames measured and
+    reconstructed), 'rms_mm', 'max_mm'} of the distance between each point's measurement and
+    its reconstruction (landmarks only where the trial holds them); and, where the segment has
+    truth markers, 'errors_3d': method -> {'frames', 'angle_rms_deg', 'angle_max_deg' (the
+    geodesic angle between R_method and R_true), 'translation_rms_mm', 'translation_max_mm'
+    (|t_method - t_true|), 'centroid_rms_mm', 'centroid_max_mm' (the distance between where
+    the two poses put the cluster's centroid: the translation error at the segment rather than
+    at the lab's origin)}.
+    """
+    rms, largest = rms_and_max(points.distance)
+    seen = np.isfinite(points.distance).sum(0)
+    summary: dict = {"pose_method": points.method, "points": {}}
+    for k, label in enumerate(points.labels):
+        if points.kinds[k] == "landmark" and tr.selection.landmark_measured[
+                k - len(tr.selection.cluster)] is None:  # fmt: skip
+            continue
+        summary["points"][label] = {"kind": points.kinds[k], "frames": int(seen[k]),
+                                    "rms_mm": float(rms[k]), "max_mm": float(largest[k])}  # fmt: skip
+    r = tr.result
+    if "true" in r.quaternions:
+        centroid = tr.selection.configuration.mean(0)
+        q_true, t_true = r.quaternions["true"], r.translations["true"]
+        errors = {}
+        for m in METHODS[1:]:
+            at_origin = pose_errors(r.quaternions[m], r.translations[m], q_true, t_true)
+            at_centroid = pose_errors(r.quaternions[m], r.translations[m], q_true, t_true,
+                                      point=centroid)  # fmt: skip
+            both = np.isfinite(at_origin.angle) & np.isfinite(at_origin.distance)
+            angle = rms_and_max(at_origin.angle[both])
+            translation = rms_and_max(at_origin.distance[both])
+            at_segment = rms_and_max(at_centroid.distance[both])
+            errors[m] = {
+                "frames": int(both.sum()),
+                "angle_rms_deg": float(angle[0]), "angle_max_deg": float(angle[1]),
+                "translation_rms_mm": float(translation[0]),
+                "translation_max_mm": float(translation[1]),
+                "centroid_rms_mm": float(at_segment[0]), "centroid_max_mm": float(at_segment[1]),
+            }  # fmt: skip
+        summary["errors_3d"] = errors
+    return summary
+
+
+def joint_summary(joints: Sequence[JointResult]) -> dict:
+    """What a report says of the joints: each one's segments and sequence, and by method the
+    range of each angle (deg) and the frames near gimbal lock."""
+    out = {}
+    for j in joints:
+        methods = {}
+        for m, angles in j.angles.items():
+            ok = np.isfinite(angles).all(-1)
+            row: dict = {"frames": int(ok.sum())}
+            for k in range(3):
+                values = angles[ok, k]
+                row[f"angle_{k + 1}_min"] = float(values.min()) if values.size else float("nan")
+                row[f"angle_{k + 1}_max"] = float(values.max()) if values.size else float("nan")
+            row["frames_near_gimbal_lock"] = int(j.near_gimbal_lock[m].sum())
+            methods[m] = row
+        out[j.joint.name] = {"proximal": j.joint.proximal, "distal": j.joint.distal,
+                             "sequence": j.joint.sequence, "methods": methods}  # fmt: skip
+    return out
+
+
+@dataclass(frozen=True)
+class ExportedPoints:
+    """What an STA-compensated trial holds besides the trial's own points.
+
+    Attributes
+    ----------
+    replaced : the trial's label -> (n_frames, 3) mm, each segment marker's reconstruction (a
+        gap, NaN, where its segment has no pose).
+    added : label -> (n_frames, 3) mm, the landmarks: the trial's 'Subject:' prefix and the
+        landmark's name, with '_<segment>' where the landmark is given for two segments or the
+        trial already has a point of that name.
+    """
+
+    replaced: dict[str, np.ndarray]
+    added: dict[str, np.ndarray]
+
+    def trc_points(self, trial) -> tuple[list[str], np.ndarray]:
+        """Every marker of the trial (segment markers reconstructed, the others as measured),
+        then the landmarks: the labels and (n_frames, n, 3) mm of a TRC file."""
+        points = trial.points.copy()
+        for label, xyz in self.replaced.items():
+            points[:, trial.labels.index(label)] = xyz
+        labels = list(trial.labels) + list(self.added)
+        added = [xyz[:, None] for xyz in self.added.values()]
+        return labels, np.concatenate([points, *added], axis=1)
+
+
+def _subject_prefix(labels: Sequence[str]) -> str:
+    """The 'Subject:' prefix every label of a trial shares, or ''."""
+    prefixes = {label.rsplit(":", 1)[0] + ":" if ":" in label else "" for label in labels}
+    return prefixes.pop() if len(prefixes) == 1 else ""
+
+
+def export_points(trial, points: Sequence[SegmentPoints]) -> ExportedPoints:
+    """The reconstructed markers and the landmarks of an STA-compensated export."""
+    replaced, landmarks = {}, []
+    for p in points:
+        for k, label in enumerate(p.labels):
+            if p.kinds[k] == "marker":
+                replaced[label] = p.reconstructed[:, k]
+            else:
+                landmarks.append((label.rsplit(":", 1)[-1], p.segment, p.reconstructed[:, k]))
+    prefix = _subject_prefix(trial.labels)
+    taken = {label.rsplit(":", 1)[-1] for label in trial.labels}
+    names = [name for name, _, _ in landmarks]
+    added = {}
+    for name, segment, xyz in landmarks:
+        twice = names.count(name) > 1 or name in taken
+        added[f"{prefix}{name}_{segment}" if twice else f"{prefix}{name}"] = xyz
+    return ExportedPoints(replaced, added)

@@ -1,0 +1,139 @@
+"""The pose of every estimate: the translation that completes each rotation.
+
+The paper estimates rotations; a pose x = R X + t (eq. 1) also needs t. For a given R the
+least-squares t is c(x) - R c(X), with c the centroid of the markers the estimate rests on
+(eq. 20): the homogeneous and rigid-body fits' markers, the truth's reference markers, and for a
+TCPE group the markers that are a vertex of at least one of its TCPEs in that frame.
+
+References
+----------
+.. [1] D. Solav, M. B. Rubin and A. Wolf, "Soft tissue artifact compensation using
+       triangular Cosserat point elements (TCPEs)", Int. J. Eng. Sci. 85, 1-9 (2014),
+       eqs. 1, 20-23. https://doi.org/10.1016/j.ijengsci.2014.07.001
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .rotations import matrix_from_quat
+
+__all__ = ["group_vertices", "translation"]
+
+
+def _visible(points: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """(n_frames, n_markers) bool: finite in the frame and in the reference."""
+    return np.isfinite(points).all(-1) & np.isfinite(reference).all(-1)
+
+
+def translation(
+    points: np.ndarray,
+    reference: np.ndarray,
+    q: np.ndarray,
+    *,
+    used: np.ndarray | None = None,
+) -> np.ndarray:
+    """The least-squares translation of a pose for its rotation: t = c(x) - R c(X).
+
+    Parameters
+    ----------
+    points : (n_frames, n_markers, 3) ndarray, mm; NaN where a marker is missing.
+    reference : (n_markers, 3) ndarray, mm, the reference configuration X.
+    q : (n_frames, 4) ndarray, the rotation R of each frame as a unit quaternion (w, x, y, z);
+        NaN where the estimate has none.
+    used : (n_frames, n_markers) bool ndarray, optional: the markers the estimate used in each
+        frame; they count where they are also visible. None means every visible marker.
+
+    Returns
+    -------
+    (n_frames, 3) ndarray, mm; NaN where R is NaN or no marker counts.
+
+    Notes
+    -----
+    For a given R, sum_i |x_i - R X_i - t|^2 is least at t = c(x) - R c(X), with c the centroid
+    (eq. 20 of [1]_) over the markers that count: the translation of the homogeneous and
+    rigid-body fits (eqs. 21-23), here taken for every estimate, the TCPE ones included, over
+    the markers visible in the frame and in the reference unless ``used`` says otherwise. The
+    paper gives a TCPE group a rotation only; its translation is this one for that rotation.
+    The engine counts, for a TCPE group, only the markers that are a vertex of a TCPE of the
+    group in that frame (:func:`group_vertices`): where the filter leaves a marker out, the
+    two differ (by a few mm on real thigh clusters), and both are the least-squares
+    translation over their markers.
+
+    References
+    ----------
+    .. [1] D. Solav, M. B. Rubin and A. Wolf, "Soft tissue artifact compensation using
+           triangular Cosserat point elements (TCPEs)", Int. J. Eng. Sci. 85, 1-9 (2014),
+           eqs. 1, 20-23. https://doi.org/10.1016/j.ijengsci.2014.07.001
+
+    Examples
+    --------
+    A cluster turned 90 degrees about z and moved by (100, 0, 0); a missing marker changes
+    nothing for a rigid motion, a missing rotation gives no translation:
+
+    >>> import numpy as np
+    >>> from tcpe_cli.engine.poses import translation
+    >>> X = np.array([[0.0, 0, 0], [50, 0, 0], [0, 40, 0], [10, 10, 30]])
+    >>> R = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])
+    >>> x = np.stack([X @ R.T + [100, 0, 0]] * 3)
+    >>> x[1, 0] = np.nan
+    >>> q = np.array([[np.sqrt(0.5), 0, 0, np.sqrt(0.5)]] * 2 + [[np.nan] * 4])
+    >>> print(np.round(translation(x, X, q), 9) + 0.0)
+    [[100.   0.   0.]
+     [100.   0.   0.]
+     [ nan  nan  nan]]
+    """
+    points = np.asarray(points, dtype=np.float64)
+    reference = np.asarray(reference, dtype=np.float64)
+    q = np.asarray(q, dtype=np.float64)
+    if points.ndim != 3 or reference.shape != points.shape[1:]:
+        raise ValueError(
+            f"expected points (n_frames, n_markers, 3) and reference (n_markers, 3), got "
+            f"{points.shape} and {reference.shape}"
+        )
+    if q.shape != (points.shape[0], 4):
+        raise ValueError(f"expected q ({points.shape[0]}, 4), got {q.shape}")
+    mask = _visible(points, reference)
+    if used is not None:
+        used = np.asarray(used, dtype=bool)
+        if used.shape != mask.shape:
+            raise ValueError(f"expected used {mask.shape}, got {used.shape}")
+        mask &= used
+    n = mask.sum(-1)
+    w = mask / np.maximum(n, 1)[:, None]  # (n_frames, n_markers) weights of the centroids
+    c_x = np.einsum("fm,fmi->fi", w, np.where(mask[..., None], points, 0.0))  # eq. 20
+    c_X = w @ np.where(np.isfinite(reference), reference, 0.0)
+    t = c_x - np.einsum("fij,fj->fi", matrix_from_quat(q), c_X)
+    t[n == 0] = np.nan
+    return t
+
+
+def group_vertices(members: np.ndarray, triangles: np.ndarray, n_markers: int) -> np.ndarray:
+    """The markers that are a vertex of at least one member TCPE, frame by frame.
+
+    Parameters
+    ----------
+    members : (n_tcpes, n_frames) bool ndarray, a group's TCPEs in each frame (the engine's
+        working layout).
+    triangles : (n_tcpes, 3) int ndarray, each TCPE's markers.
+    n_markers : the cluster's markers.
+
+    Returns
+    -------
+    (n_frames, n_markers) bool ndarray.
+
+    Examples
+    --------
+    Of the four TCPEs of four markers, only 0-1-2 is a member in the first frame, 0-1-3 and
+    1-2-3 in the second:
+
+    >>> import numpy as np
+    >>> from tcpe_cli.engine.poses import group_vertices
+    >>> from tcpe_cli.engine.tcpe import triangle_indices
+    >>> members = np.array([[True, False], [False, True], [False, False], [False, True]])
+    >>> group_vertices(members, triangle_indices(4), 4).astype(int).tolist()
+    [[1, 1, 1, 0], [1, 1, 1, 1]]
+    """
+    incidence = np.zeros((len(triangles), n_markers))
+    np.put_along_axis(incidence, np.asarray(triangles), 1.0, axis=1)  # TCPE -> its vertices
+    return (members.T.astype(np.float64) @ incidence) > 0
