@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 
-.PHONY: demo test lint bench reproduce sample-data clean
+.PHONY: demo gait test lint bench reproduce sample-data clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -15,6 +15,12 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/tcpe batch sample_data --out demo_out --plots
+
+gait: $(STAMP)
+	$(BIN)/tcpe run examples/gait/FunctionalLHip.c3d --static examples/gait/FunctionalStatic.c3d \
+	    --segment thigh=LF01,LF02,LF03,LF04,LF05 --segment shank=LT01,LT02,LT03,LT04,LT05 \
+	    --landmark thigh=LKNE --landmark shank=LKNE,LANK --joint knee=thigh:shank \
+	    --export c3d,trc --out gait_out
 
 reproduce: $(STAMP)
 	$(BIN)/tcpe batch sample_data --out reproduce_out --compare-paper
@@ -33,4 +39,4 @@ sample-data: $(STAMP)
 	$(BIN)/tcpe simulate sample_data
 
 clean:
-	rm -rf $(VENV) demo_out reproduce_out
+	rm -rf $(VENV) demo_out reproduce_out gait_out

@@ -143,6 +143,9 @@ def process_file(
     path = Path(path)
     stem = stem if stem is not None else path.stem
     out = Path(out_dir) if out_dir is not None else path.parent
+    if options.triangles and settings.segments:
+        raise SettingsError("--triangles writes the per-TCPE table of one cluster: analyse one "
+                            "segment at a time (--cluster) to keep its TCPEs")  # fmt: skip
     trial = read_trial(path, parse_timeout=options.parse_timeout)
     static = None
     if options.static is not None:
@@ -239,13 +242,16 @@ def _write_set(
         progress.started(analyses[0])
     for k, analysis in enumerate(analyses):
         tr, summary = _run_segment(analysis, staged, metadata, options, progress, k,
-                                   len(analyses), triangles=options.triangles and not segmented)  # fmt: skip
+                                   len(analyses))
         results.append(tr)
         summaries.append(summary)
-    if options.triangles and not segmented:
+    if options.triangles:
         written.append(final.triangles)
-    if segmented:
-        write_table(segments_frame_table(results, metadata), staged.frames)
+    if segmented:  # a column's metadata is one for all segments: each one's flag is its own
+        frames_metadata = {**metadata, "segments": {
+            name: {**described, "deformable_unreliable": tr.deformable_unreliable}
+            for (name, described), tr in zip(metadata["segments"].items(), results)}}  # fmt: skip
+        write_table(segments_frame_table(results, frames_metadata), staged.frames)
     else:
         write_frames(results[0], staged.frames, metadata)
     errors = [trial_errors(tr, stem) for tr in results]
@@ -318,11 +324,12 @@ def _write_set(
 
 
 def _run_segment(analysis: Analysis, staged: OutputPaths, metadata: dict, options: RunOptions,
-                 progress: RunProgress | None, k: int, n_segments: int, *, triangles: bool
+                 progress: RunProgress | None, k: int, n_segments: int
                  ) -> tuple[TrialResult, FigureData | None]:  # fmt: skip
     """Run the engine on one segment, streaming what its chunks feed: the per-TCPE table (one
     segment only), the progress, the figures' summary."""
     trial = analysis.trial
+    triangles = options.triangles
     with ExitStack() as stack:
         listeners = []
         if triangles:  # streamed chunk by chunk while the engine runs
