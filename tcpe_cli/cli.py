@@ -85,7 +85,7 @@ def main(
 def _file_warnings_as_lines() -> None:
     """Let no reader's InputFileWarning through as a Python warning (with its source line): the
     commands print each trial's warnings, kept in ``Trial.warnings`` and its report, once each,
-    as ``tcpe: warning: FILE: message``. (Batch workers do the same in ``batch._work``.)"""
+    as ``tcpe: warning: FILE: message``. (Batch workers do the same in ``batching._work``.)"""
     import warnings
 
     from .errors import InputFileWarning
@@ -316,7 +316,7 @@ def batch(
     starts no new trial and lets the running ones finish; a second Ctrl-C, or SIGTERM, stops
     them; the pooled report of the finished trials is then written, marked partial.
     """
-    from .batch import BatchInterrupted, run_batch
+    from .batching import BatchInterrupted, run_batch
     from .run import RunOptions
 
     settings = _settings(ctx, axis, reference, cluster, ref_frame, threshold, min_group,

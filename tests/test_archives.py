@@ -11,7 +11,7 @@ import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
-from tcpe_cli.batch import find_trials, run_batch
+from tcpe_cli.batching import find_trials, run_batch
 from tcpe_cli.cli import app
 from tcpe_cli.errors import SettingsError
 from tcpe_cli.io import write_c3d, write_vicon_csv

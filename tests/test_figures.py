@@ -305,7 +305,7 @@ def _python(code: str, *args: str) -> subprocess.CompletedProcess:
 
 def test_command_line_does_not_import_matplotlib():
     proc = _python(
-        "import sys, json, tcpe_cli, tcpe_cli.cli, tcpe_cli.batch, tcpe_cli.output.html, "
+        "import sys, json, tcpe_cli, tcpe_cli.cli, tcpe_cli.batching, tcpe_cli.output.html, "
         "tcpe_cli.output.report\n"
         "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib')))"
     )

@@ -314,7 +314,7 @@ def die_on(key: str) -> str:
 
 def test_a_worker_that_dies_fails_its_own_task_only():
     """(ProcessPoolExecutor failed every remaining task with BrokenProcessPool.)"""
-    from tcpe_cli.batch import _mp_context
+    from tcpe_cli.batching import _mp_context
     from tcpe_cli.pool import run_in_workers
 
     results = {}

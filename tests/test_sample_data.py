@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from tcpe_cli.batch import run_batch
+from tcpe_cli.batching import run_batch
 from tcpe_cli.pipeline import Settings
 
 SAMPLE = Path(__file__).resolve().parents[1] / "sample_data"

@@ -34,7 +34,7 @@ __all__ = [
     "TRIAL_SUFFIXES",
     "BatchInterrupted",
     "BatchItem",
-    "BatchResult",
+    "BatchRun",
     "find_trials",
     "run_batch",
 ]
@@ -118,7 +118,7 @@ class BatchItem:
 
 
 @dataclass
-class BatchResult:
+class BatchRun:
     """A batch's trials, its pooled report and where that was written.
 
     ``interrupted`` is the signal (SIGINT, SIGTERM) that stopped the batch early, or None.
@@ -152,13 +152,13 @@ class BatchInterrupted(KeyboardInterrupt):
 
     Attributes
     ----------
-    result : the BatchResult, with what was done and what was not.
+    result : the BatchRun, with what was done and what was not.
     signum : the signal.
     signal_name : 'SIGINT' or 'SIGTERM'.
     exit_status : 128 + signum (130 for SIGINT, 143 for SIGTERM).
     """
 
-    def __init__(self, result: BatchResult, signum: int):
+    def __init__(self, result: BatchRun, signum: int):
         super().__init__(f"interrupted by {signal.Signals(signum).name}")
         self.result = result
         self.signum = signum
@@ -273,7 +273,7 @@ def run_batch(
     progress: Callable[[BatchItem, int, int], None] | None = None,
     scheduler: str | None = None,
     notify: Callable[[str], None] | None = None,
-) -> BatchResult:
+) -> BatchRun:
     """Process many trials in parallel, then write the pooled report.
 
     Parameters
@@ -295,7 +295,7 @@ def run_batch(
 
     Returns
     -------
-    BatchResult; a file that fails is recorded with its error and skipped.
+    BatchRun; a file that fails is recorded with its error and skipped.
 
     Raises
     ------
@@ -324,7 +324,7 @@ def run_batch(
         check_output_folder(out_path)
     items = _plan(trials, out_path)
     report_dir = out_path if out_path is not None else Path.cwd()
-    result = BatchResult(items, report_path=report_dir / "tcpe-report.md")
+    result = BatchRun(items, report_path=report_dir / "tcpe-report.md")
     with ExitStack() as locks:
         for folder in _lock_folders(trials, out_path, report_dir):
             locks.enter_context(folder_lock(folder))
@@ -423,7 +423,7 @@ def _process(items, settings, options, jobs, progress, scheduler, notify) -> Non
             raise _Stopped(interrupts.first)
 
 
-def _write_pooled(result: BatchResult, settings: Settings, options: RunOptions,
+def _write_pooled(result: BatchRun, settings: Settings, options: RunOptions,
                   report_dir: Path) -> None:  # fmt: skip
     """The pooled report of the finished trials, with their paths and the settings; marked
     partial with the trials not processed when the batch was interrupted."""
