@@ -26,7 +26,7 @@ from .io import read_trial
 from .output.parquet import TriangleTableWriter, frame_table
 from .output.paths import output_paths
 from .output.report import report_json, report_markdown
-from .pipeline import Settings, TrialResult, prepare
+from .pipeline import DEFAULT_REFERENCE, Settings, TrialResult, prepare
 from .table1 import TABLE_METHODS, Report, table1, trial_errors
 from .trial import Trial
 
@@ -39,6 +39,18 @@ __all__ = ["Result", "TableReport", "TcpeWarning", "analyse"]
 
 #: What a selection may be given as: the CLI's text, or a list of labels or 0-based indices.
 MarkerSelection = str | Sequence[str | int]
+
+
+class _Default(str):
+    """A default selection: the same text as :data:`~tcpe_cli.pipeline.DEFAULT_REFERENCE`, but
+    told apart from that text passed on purpose (``reference="markers1-4"``), which is the
+    caller's choice, as it is when typed on the command line."""
+
+    __slots__ = ()
+
+
+#: The default of ``reference``: markers 1-4, used only where they are rigid.
+_DEFAULT_REFERENCE = _Default(DEFAULT_REFERENCE)
 
 
 class TcpeWarning(UserWarning):
@@ -58,7 +70,7 @@ def _selection_text(value: MarkerSelection | None, labels: tuple[str, ...], opti
     them is a vector.
     """
     if value is None or isinstance(value, str):
-        return value
+        return None if value is None else str(value)  # a plain str, not the _Default
     items = list(np.asarray(value).tolist() if isinstance(value, np.ndarray) else value)
     if axis and len(items) == 3 and any(isinstance(v, float) for v in items) and all(
             isinstance(v, numbers.Real) and not isinstance(v, bool) for v in items):  # fmt: skip
@@ -291,7 +303,7 @@ def analyse(
     source: str | os.PathLike[str] | Trial,
     *,
     axis: MarkerSelection = "markers1-2",
-    reference: MarkerSelection | None = "markers1-4",
+    reference: MarkerSelection | None = _DEFAULT_REFERENCE,
     cluster: MarkerSelection | None = None,
     ref_frame: int | None = None,
     threshold: float = 0.1,
@@ -308,7 +320,9 @@ def analyse(
     axis : the rotation axis: two markers (``"markers1-2"``, ``["A", "B"]``, ``[0, 1]``), a lab
         axis ``"x"``, ``"y"``, ``"z"``, or a vector (``"0,1,0"``, ``[0.0, 1.0, 0.0]``).
     reference : the rigid reference markers (``--reference``), or None to run without ground
-        truth. The default, markers 1-4, is used only where it is rigid, as on the command line.
+        truth. Left out, it is markers 1-4, used only where they are rigid (else SelectionError);
+        a reference passed, even ``"markers1-4"``, is the caller's choice: where it is not rigid
+        it is used, with a TcpeWarning. As on the command line.
     cluster : the cluster markers; None means every marker not in the reference.
     ref_frame : the file's frame number of the reference configuration; None means the first
         frame in which every selected marker is visible.
@@ -353,6 +367,7 @@ def analyse(
         path = Path(source)
         trial = read_trial(path, parse_timeout=parse_timeout)
     labels = trial.labels
+    given = reference is not _DEFAULT_REFERENCE
     if isinstance(reference, str) and reference.strip().lower() == "none":
         reference = None
     settings = Settings(
@@ -360,6 +375,7 @@ def analyse(
         reference=_selection_text(reference, labels, "--reference"),
         cluster=_selection_text(cluster, labels, "--cluster"), ref_frame=ref_frame,
         threshold=threshold, min_group=min_group, deformable_strain=deformable_strain,
+        reference_given=given,
     )  # fmt: skip
     analysis = prepare(trial, settings)
     metadata = analysis.metadata(source_sha256=sha256_of(path) if path is not None else None)

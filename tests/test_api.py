@@ -179,3 +179,24 @@ def test_import_stays_light_and_exports_the_api():
     assert tcpe_cli.analyse is tcpe_cli.api.analyse and tcpe_cli.Trial is tcpe_cli.trial.Trial
     with pytest.raises(AttributeError):
         tcpe_cli.no_such_name  # noqa: B018
+
+
+def test_the_default_reference_must_be_rigid_a_passed_one_is_warned_about():
+    """As on the command line: left out, markers 1-4 are refused where they are not rigid;
+    passed, even as the same text, they are the caller's choice (a warning)."""
+    not_rigid = Path(__file__).parent / "data" / "pc_real.c3d"  # markers 1-4 on foot and shank
+    cluster = "RTH1,RTH2,RTH3,RSK2"
+    with pytest.raises(SelectionError, match="the default rigid reference, markers1-4 .* is not "
+                       "rigid in this trial"):  # fmt: skip
+        tcpe_cli.analyse(not_rigid, cluster=cluster)
+    labels = read_trial(not_rigid).labels
+    results = []
+    for reference in ("markers1-4", [0, 1, 2, 3], list(labels[:4])):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            results.append(tcpe_cli.analyse(not_rigid, cluster=cluster, reference=reference))
+        assert [w for w in caught if issubclass(w.category, TcpeWarning)
+                and "the reference markers are not rigid" in str(w.message)], reference
+    assert all(r.frames.equals(results[0].frames) for r in results)
+    assert results[0].trial_result.settings.reference_given
+    assert not tcpe_cli.analyse(SAMPLE).trial_result.settings.reference_given  # rigid: used
