@@ -1,9 +1,18 @@
 """tcpe-cli: Triangular Cosserat Point Element soft-tissue-artefact compensation.
 
 The Python API (see :mod:`tcpe_cli.api`): :func:`analyse` a trial file or a :class:`Trial`
-and get a :class:`Result`; :func:`read_trial` reads a C3D or Vicon CSV file. Importing the
-package stays light: the names that need numpy, pyarrow and the engine are imported when
-first used.
+and get a :class:`Result`; :func:`batch` many trial files as ``tcpe batch`` does and get a
+:class:`BatchResult`; :func:`read_trial` reads a C3D or Vicon CSV file. For arrays from another
+reader, :func:`tcpe_cli.engine.analyse_cluster`. Importing the package stays light: the names
+that need numpy, pyarrow and the engine are imported when first used.
+
+Examples
+--------
+>>> import tcpe_cli
+>>> sorted(set(tcpe_cli.__all__) & {"analyse", "batch", "Result", "BatchResult"})
+['BatchResult', 'Result', 'analyse', 'batch']
+>>> issubclass(tcpe_cli.SelectionError, tcpe_cli.TcpeError)
+True
 """
 
 from .errors import (
@@ -21,6 +30,7 @@ from .errors import (
 __version__ = "0.1.0"
 
 __all__ = [
+    "BatchResult",
     "InputFileError",
     "InputFileWarning",
     "OutputError",
@@ -36,12 +46,15 @@ __all__ = [
     "UnsupportedFormatError",
     "__version__",
     "analyse",
+    "batch",
     "read_trial",
 ]
 
 #: The names imported on first use, and their modules.
 _LAZY = {
     "analyse": "api",
+    "batch": "api",
+    "BatchResult": "api",
     "Result": "api",
     "TableReport": "api",
     "TcpeWarning": "api",

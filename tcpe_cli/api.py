@@ -13,21 +13,22 @@ import json
 import numbers
 import os
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from .errors import SelectionError
+from .errors import InputFileWarning, SelectionError
 from .files import sha256_of
 from .io import read_trial
 from .output.parquet import TriangleTableWriter, frame_table
-from .output.paths import output_paths
+from .output.paths import OutputPaths, output_paths
 from .output.report import report_json, report_markdown
 from .pipeline import DEFAULT_REFERENCE, Settings, TrialResult, prepare
-from .table1 import TABLE_METHODS, Report, table1, trial_errors
+from .table1 import PAPER_TABLE1, TABLE_METHODS, Report, TrialErrors, table1, trial_errors
 from .trial import Trial
 
 if TYPE_CHECKING:
@@ -35,7 +36,18 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
     from scipy.spatial.transform import Rotation
 
-__all__ = ["Result", "TableReport", "TcpeWarning", "analyse"]
+    from .batching import BatchRun
+
+__all__ = [
+    "BatchResult",
+    "FailedTrial",
+    "Result",
+    "TableReport",
+    "TcpeWarning",
+    "TrialSummary",
+    "analyse",
+    "batch",
+]
 
 #: What a selection may be given as: the CLI's text, or a list of labels or 0-based indices.
 MarkerSelection = str | Sequence[str | int]
@@ -60,14 +72,15 @@ class TcpeWarning(UserWarning):
     ``warnings.simplefilter("ignore", tcpe_cli.TcpeWarning)``."""
 
 
-def _selection_text(value: MarkerSelection | None, labels: tuple[str, ...], option: str,
+def _selection_text(value: MarkerSelection | None, labels: tuple[str, ...] | None, option: str,
                     *, axis: bool = False) -> str | None:  # fmt: skip
     """A selection in the form :func:`~tcpe_cli.selection.parse_selection` takes.
 
     A string is kept as it is. In a list, an index ``i`` becomes ``markers{i+1}``, a label is
     kept where the parser reads it back as that label, and is otherwise (a ',' in it, spaces
     around it) written by its position. For the axis, a list of three numbers with a float among
-    them is a vector.
+    them is a vector. ``labels`` None (a batch, whose trials' markers may differ) checks no
+    index against the markers, and refuses a label that only a position could select.
     """
     if value is None or isinstance(value, str):
         return None if value is None else str(value)  # a plain str, not the _Default
@@ -79,7 +92,9 @@ def _selection_text(value: MarkerSelection | None, labels: tuple[str, ...], opti
     for item in items:
         if isinstance(item, numbers.Integral) and not isinstance(item, bool):
             i = int(item)
-            if not 0 <= i < len(labels):
+            if labels is None and i < 0:
+                raise SelectionError(f"{option}: index {i} is negative: indices are 0-based")
+            if labels is not None and not 0 <= i < len(labels):
                 raise SelectionError(
                     f"{option}: index {i} is out of range: this trial has markers 0-"
                     f"{len(labels) - 1} (0-based)"
@@ -87,6 +102,10 @@ def _selection_text(value: MarkerSelection | None, labels: tuple[str, ...], opti
             tokens.append(f"markers{i + 1}")
         elif isinstance(item, str):
             plain = item and "," not in item and item.strip() == item
+            if not plain and labels is None:
+                raise SelectionError(f"{option}: the label {item!r} can only be selected by its "
+                                     "position, which a batch's trials may not share: give its "
+                                     "0-based index")  # fmt: skip
             if not plain and item in labels:
                 tokens.append(f"markers{labels.index(item) + 1}")
             elif not plain:
@@ -98,6 +117,24 @@ def _selection_text(value: MarkerSelection | None, labels: tuple[str, ...], opti
             raise TypeError(f"{option}: a selection is a string or a list of labels or 0-based "
                             f"indices, got an item {item!r}")  # fmt: skip
     return ",".join(tokens)
+
+
+def _settings(labels: tuple[str, ...] | None, axis: MarkerSelection,
+              reference: MarkerSelection | None, cluster: MarkerSelection | None,
+              ref_frame: int | None, threshold: float, min_group: int,
+              deformable_strain: float) -> Settings:  # fmt: skip
+    """The pipeline's Settings from the API's arguments, as the command line makes them: a
+    reference passed (even the default's text) is the caller's choice."""
+    given = reference is not _DEFAULT_REFERENCE
+    if isinstance(reference, str) and reference.strip().lower() == "none":
+        reference = None
+    return Settings(
+        axis=_selection_text(axis, labels, "--axis", axis=True),
+        reference=_selection_text(reference, labels, "--reference"),
+        cluster=_selection_text(cluster, labels, "--cluster"), ref_frame=ref_frame,
+        threshold=threshold, min_group=min_group, deformable_strain=deformable_strain,
+        reference_given=given,
+    )  # fmt: skip
 
 
 class TableReport:
@@ -135,6 +172,37 @@ class TableReport:
         frame = pd.DataFrame.from_dict(rows, orient="index")
         frame.index.name = "method"
         return frame
+
+    def compare_paper(self) -> pd.DataFrame:
+        """Table 1 beside the paper's (what ``tcpe batch --compare-paper`` prints).
+
+        Returns
+        -------
+        DataFrame : one row a method; columns ``(source, value)`` with source 'here' or
+            'paper' and value 'error_min', 'error_max', 'rmse', 'rmse_deformable',
+            'improvement_pct', 'improvement_deformable_pct' (deg and %).
+
+        Raises
+        ------
+        ValueError : the report holds no errors against a ground truth (``reference=None``,
+            or no frame compared), so there is no Table 1 to set beside the paper's.
+
+        Examples
+        --------
+        >>> from tcpe_cli.table1 import table1
+        >>> TableReport(table1([], "pooled")).compare_paper()
+        Traceback (most recent call last):
+            ...
+        ValueError: no frame was compared with a ground truth: no Table 1 to set beside the paper's
+        """
+        import pandas as pd
+
+        if not self.report.has_errors:
+            raise ValueError("no frame was compared with a ground truth: no Table 1 to set "
+                             "beside the paper's")  # fmt: skip
+        here = self.to_frame()
+        paper = pd.DataFrame.from_dict(PAPER_TABLE1, orient="index").loc[here.index, here.columns]
+        return pd.concat({"here": here, "paper": paper}, axis=1, names=["source", "value"])
 
     def _repr_markdown_(self) -> str:
         return report_markdown(self.report)
@@ -366,17 +434,8 @@ def analyse(
     else:
         path = Path(source)
         trial = read_trial(path, parse_timeout=parse_timeout)
-    labels = trial.labels
-    given = reference is not _DEFAULT_REFERENCE
-    if isinstance(reference, str) and reference.strip().lower() == "none":
-        reference = None
-    settings = Settings(
-        axis=_selection_text(axis, labels, "--axis", axis=True),
-        reference=_selection_text(reference, labels, "--reference"),
-        cluster=_selection_text(cluster, labels, "--cluster"), ref_frame=ref_frame,
-        threshold=threshold, min_group=min_group, deformable_strain=deformable_strain,
-        reference_given=given,
-    )  # fmt: skip
+    settings = _settings(trial.labels, axis, reference, cluster, ref_frame, threshold, min_group,
+                         deformable_strain)  # fmt: skip
     analysis = prepare(trial, settings)
     metadata = analysis.metadata(source_sha256=sha256_of(path) if path is not None else None)
     tr = analysis.run(keep_tcpes=True, threads=threads)
@@ -388,3 +447,251 @@ def analyse(
     for w in tr.warnings[read:]:  # the reader's were warned as it read
         warnings.warn(f"{where}{w}", TcpeWarning, stacklevel=2)
     return Result(tr, metadata, report, name, path, parse_timeout, threads)
+
+
+def _trial_report(errors: TrialErrors, stem: str) -> Report:
+    """A trial's own Table 1 (its ``<stem>.tcpe-report.json``), as :func:`~tcpe_cli.run.
+    process_file` makes it."""
+    return table1([errors], stem, warnings=errors.warnings)
+
+
+class FailedTrial(NamedTuple):
+    """A trial of a batch that could not be processed: its file and the error's message (the
+    line ``tcpe batch`` prints after ``tcpe: error:``)."""
+
+    path: Path
+    error: str
+
+
+@dataclass(frozen=True)
+class TrialSummary:
+    """One processed trial of a batch: where it is, its Table 1 and where its outputs went.
+
+    Attributes
+    ----------
+    path : the trial's file, as found.
+    name : its path relative to the batch's root (POSIX form), as the pooled report names it.
+    report : :class:`TableReport`, the trial's Table 1: its ``to_dict()`` is the trial's
+        ``<stem>.tcpe-report.json``.
+    outputs : :class:`~tcpe_cli.output.paths.OutputPaths`, the trial's output files (the
+        figures, HTML page and per-TCPE table only exist where ``plots`` and ``triangles``
+        asked for them).
+    note : why its outputs are named from the whole file name (another trial in the same
+        output folder has its stem), or None.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import tcpe_cli
+    >>> path = Path(tcpe_cli.__file__).parents[1] / "sample_data" / "pendulum_trial1.c3d"
+    >>> with tempfile.TemporaryDirectory() as out:
+    ...     trial = tcpe_cli.batch(path, out=out, jobs=1).trials[0]
+    ...     frames = trial.frames()  # read back from the trial's Parquet
+    >>> trial.name, trial.outputs.frames.name
+    ('pendulum_trial1.c3d', 'pendulum_trial1.tcpe.parquet')
+    >>> len(frames) == trial.report.frames, frames.attrs["source"]
+    (True, 'pendulum_trial1.c3d')
+    """
+
+    path: Path
+    name: str
+    report: TableReport
+    outputs: OutputPaths
+    note: str | None = None
+
+    @property
+    def warnings(self) -> list[str]:
+        """What the reader and the analysis noticed about this trial (each also warned)."""
+        return list(self.report.warnings or [])
+
+    def frames(self) -> pd.DataFrame:
+        """The trial's per-frame table read back from its ``<stem>.tcpe.parquet``, its metadata
+        in ``DataFrame.attrs`` (as :attr:`Result.frames`)."""
+        import pyarrow.parquet as pq
+
+        from .output.parquet import METADATA_KEY
+
+        table = pq.read_table(self.outputs.frames)
+        frame = table.to_pandas()
+        frame.attrs = json.loads(table.schema.metadata[METADATA_KEY])
+        return frame
+
+    def __repr__(self) -> str:
+        return f"<TrialSummary {self.name!r}: {self.report.kind.value}>"
+
+
+class BatchResult:
+    """A batch of trials, processed as ``tcpe batch`` does: each trial, the failures and the
+    pooled Table 1.
+
+    Made by :func:`batch`.
+
+    Attributes
+    ----------
+    trials : list of :class:`TrialSummary`, the trials processed, in the pooled report's order.
+    failed : list of :class:`FailedTrial` (path, error), the files that could not be processed.
+    report : :class:`TableReport`, the pooled Table 1: its ``to_dict()`` is the pooled
+        ``tcpe-report.json`` that ``tcpe batch`` writes.
+    report_paths : the pooled report's files (``tcpe-report.md``, ``.json``; ``.html`` with
+        plots).
+    interrupted : the signal's name where the batch was stopped early ('SIGINT'), else None.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import tcpe_cli
+    >>> sample = Path(tcpe_cli.__file__).parents[1] / "sample_data"
+    >>> with tempfile.TemporaryDirectory() as out:
+    ...     result = tcpe_cli.batch(sample, out=out)
+    >>> result
+    <BatchResult: 5 trials, errors>
+    >>> [t.name for t in result.failed], result.trials[4].name
+    ([], 'pendulum_trial5.csv')
+    >>> table = result.report.to_frame()  # the pooled Table 1: RMSE (deg) over 5,575 frames
+    >>> round(float(table.loc["all", "rmse"]), 2), round(float(table.loc["combined", "rmse"]), 2)
+    (1.75, 0.46)
+    """
+
+    def __init__(self, run: BatchRun, *, plots: bool = False):
+        self.trials = [
+            TrialSummary(i.path, i.rel, TableReport(_trial_report(i.errors, i.stem)),
+                         output_paths(i.out_dir, i.stem), i.note)
+            for i in run.items if i.errors is not None
+        ]  # fmt: skip
+        self.failed = [FailedTrial(i.path, i.error) for i in run.items if i.error is not None]
+        self.report = TableReport(run.report)
+        pooled = run.report_path
+        self.report_paths = [pooled, pooled.with_suffix(".json")]
+        if plots:
+            self.report_paths.append(pooled.with_suffix(".html"))
+        self.interrupted = run.report.interrupted
+
+    def __repr__(self) -> str:
+        failed = f", {len(self.failed)} failed" if self.failed else ""
+        return (f"<BatchResult: {len(self.trials)} trials{failed}, "
+                f"{self.report.kind.value}>")  # fmt: skip
+
+    def _repr_markdown_(self) -> str:
+        return self.report._repr_markdown_()
+
+    def _repr_html_(self) -> str:
+        return self.report._repr_html_()
+
+
+def batch(
+    paths: str | os.PathLike[str] | Iterable[str | os.PathLike[str]],
+    *,
+    jobs: int | None = None,
+    scheduler: str | None = None,
+    out: str | os.PathLike[str] | None = None,
+    axis: MarkerSelection = "markers1-2",
+    reference: MarkerSelection | None = _DEFAULT_REFERENCE,
+    cluster: MarkerSelection | None = None,
+    ref_frame: int | None = None,
+    threshold: float = 0.1,
+    min_group: int = 3,
+    deformable_strain: float = 0.1,
+    plots: bool = False,
+    triangles: bool = False,
+    parse_timeout: float = 60.0,
+    threads: int | None = None,
+) -> BatchResult:
+    """Analyse many trials with the same settings and pool them, as ``tcpe batch`` does.
+
+    It writes what the command writes (each trial's outputs and the pooled report, byte for
+    byte) and returns what it would print, without printing.
+
+    Parameters
+    ----------
+    paths : a folder (searched recursively for .c3d and .csv files; below it, hidden files and
+        folders are skipped), a file, or a list of files and folders.
+    jobs : worker processes; None means one per core; 1 runs every trial in this process.
+    scheduler : the address of a running Dask scheduler (``"tcp://host:8786"``) to run the
+        trials on its workers instead (needs ``tcpe-cli[dask]``).
+    out : the output folder, mirroring each trial's folder below the path it was found under;
+        None writes beside each trial and the pooled report in the current folder.
+    axis, reference, cluster, ref_frame, threshold, min_group, deformable_strain : as in
+        :func:`analyse`, the same for every trial. A list of 0-based indices or labels is
+        turned into the command line's text once for all trials (their markers may differ),
+        so a label holding ',' is given by its index.
+    plots : write each trial's figures and HTML page, and the pooled HTML page.
+    triangles : write each trial's per-TCPE table ``<stem>.tcpe-triangles.parquet`` too.
+    parse_timeout : float, s, how long the C3D parser may take per file.
+    threads : engine threads per trial; None shares the cores among the workers.
+
+    Returns
+    -------
+    BatchResult : ``trials``, ``failed``, ``report`` (the pooled Table 1). A file that cannot
+        be processed is in ``failed``, not raised: the others are processed.
+        ``result.report.compare_paper()`` is the table ``--compare-paper`` prints.
+
+    Raises
+    ------
+    InputFileError : no path exists, or no trial is found.
+    SelectionError, SettingsError : settings that cannot be used at all (``jobs=0``...).
+    OutputError : ``out`` cannot be written, or another batch is writing into it.
+    KeyboardInterrupt : :class:`~tcpe_cli.batching.BatchInterrupted`, on Ctrl-C (the running
+        trials finish; a second Ctrl-C stops them) or SIGTERM, after the pooled report of the
+        finished trials is written, marked partial; its ``batch_result`` is the BatchResult.
+
+    Warns
+    -----
+    TcpeWarning : each trial's warnings (those ``tcpe batch`` prints), naming the file, and one
+        saying how many files failed.
+    InputFileWarning : what the reader worked around in a file.
+
+    Notes
+    -----
+    The local workers are processes: in a script (not a notebook), call ``batch`` under
+    ``if __name__ == "__main__":``, as :mod:`multiprocessing` asks, or pass ``jobs=1``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import tcpe_cli
+    >>> sample = Path(tcpe_cli.__file__).parents[1] / "sample_data"
+    >>> trials = [sample / "pendulum_trial1.c3d", sample / "pendulum_trial5.csv"]
+    >>> with tempfile.TemporaryDirectory() as out:
+    ...     result = tcpe_cli.batch(trials, out=out, cluster="markers5-11", jobs=1)
+    ...     written = sorted(p.name for p in Path(out).iterdir())
+    >>> [t.name for t in result.trials], result.failed
+    (['pendulum_trial1.c3d', 'pendulum_trial5.csv'], [])
+    >>> written[-2:]  # beside each trial's outputs, the pooled report
+    ['tcpe-report.json', 'tcpe-report.md']
+    >>> result.report.to_dict()["frames"] == sum(t.report.frames for t in result.trials)
+    True
+    >>> table = result.report.to_frame()  # the pooled Table 1, one row a method
+    >>> bool(table.loc["combined", "rmse"] < table.loc["all", "rmse"])
+    True
+    """
+    from .batching import BatchInterrupted, run_batch
+    from .run import RunOptions
+
+    if isinstance(paths, str | os.PathLike):
+        paths = [paths]
+    settings = _settings(None, axis, reference, cluster, ref_frame, threshold, min_group,
+                         deformable_strain)  # fmt: skip
+    options = RunOptions(plots, parse_timeout, threads, triangles)
+    try:
+        run = run_batch(list(paths), settings, out=out, jobs=jobs, options=options,
+                        scheduler=scheduler)  # fmt: skip
+    except BatchInterrupted as stop:
+        stop.batch_result = BatchResult(stop.result, plots=plots)
+        raise
+    result = BatchResult(run, plots=plots)
+    for item in run.items:  # each trial's warnings, the reader's as InputFileWarning
+        errors = item.errors
+        for k, w in enumerate(errors.warnings if errors is not None else []):
+            category = InputFileWarning if k < errors.reader_warnings else TcpeWarning
+            warnings.warn(f"{item.path}: {w}", category, stacklevel=2)
+    if result.failed:
+        first = result.failed[0]
+        error = first.error if str(first.path) in first.error else f"{first.path}: {first.error}"
+        warnings.warn(f"{len(result.failed)} of {len(result.failed) + len(result.trials)} files "
+                      f"failed (BatchResult.failed): {error}"
+                      + (" ..." if len(result.failed) > 1 else ""), TcpeWarning,
+                      stacklevel=2)  # fmt: skip
+    return result

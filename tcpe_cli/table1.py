@@ -205,6 +205,8 @@ class TrialErrors:
     has_reference : False for --reference none.
     deformable_rule : the rule, in words.
     warnings : notes for the report.
+    reader_warnings : how many of ``warnings``, the first ones, are the reader's (its
+        ``Trial.warnings``, an :class:`~tcpe_cli.errors.InputFileWarning` each in Python).
     unavailable : method -> why it cannot be estimated for this trial's cluster.
     hd_conditioning : the conditioning of the homogeneous fit (``TrialResult.hd_conditioning``).
     deformable_unreliable : why the deformable frames cannot be trusted, or None.
@@ -224,6 +226,7 @@ class TrialErrors:
     unavailable: dict[str, str] = field(default_factory=dict)
     hd_conditioning: dict[str, float] = field(default_factory=dict)
     deformable_unreliable: str | None = None
+    reader_warnings: int = 0
 
 
 def _nanmax(a: np.ndarray) -> float:
@@ -267,6 +270,7 @@ def trial_errors(tr: TrialResult, name: str | None = None) -> TrialErrors:
         unavailable=dict(tr.unavailable),
         hd_conditioning=dict(tr.hd_conditioning),
         deformable_unreliable=tr.deformable_unreliable,
+        reader_warnings=len(tr.trial.warnings),
     )
 
 

@@ -1,0 +1,156 @@
+"""tcpe_cli.batch and BatchResult against what ``tcpe batch`` writes and prints for the same
+trials."""
+
+import json
+import shutil
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+import tcpe_cli
+from tcpe_cli.api import FailedTrial, TcpeWarning, TrialSummary
+from tcpe_cli.errors import InputFileError, SelectionError
+from tcpe_cli.output.parquet import METADATA_KEY
+from tcpe_cli.table1 import PAPER_TABLE1
+
+SAMPLE = Path(__file__).parents[1] / "sample_data"
+STEMS = [f"pendulum_trial{k}" for k in range(1, 6)]
+
+
+def tcpe_batch(*args, cwd: Path) -> subprocess.CompletedProcess:
+    """The command itself, in its own process, as a user runs it."""
+    return subprocess.run([sys.executable, "-m", "tcpe_cli.cli", "batch", *map(str, args)],
+                          cwd=cwd, capture_output=True, text=True, timeout=300,
+                          check=False)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def trials(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("trials") / "sample"
+    shutil.copytree(SAMPLE, folder)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def cli_out(trials) -> Path:
+    out = trials.parent / "cli"
+    done = tcpe_batch(trials, "--out", out, cwd=trials.parent)
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+@pytest.fixture(scope="module")
+def api(trials):
+    out = trials.parent / "api"
+    return tcpe_cli.batch(trials, out=out), out
+
+
+def test_batch_writes_what_tcpe_batch_writes(api, cli_out):
+    result, out = api
+    assert sorted(p.name for p in out.iterdir()) == sorted(p.name for p in cli_out.iterdir())
+    for stem in STEMS:  # the per-trial Parquet and reports, byte for byte
+        for suffix in (".tcpe.parquet", ".tcpe-report.json", ".tcpe-report.md"):
+            assert (out / f"{stem}{suffix}").read_bytes() == (
+                cli_out / f"{stem}{suffix}").read_bytes(), stem + suffix  # fmt: skip
+    for name in ("tcpe-report.json", "tcpe-report.md"):
+        assert (out / name).read_bytes() == (cli_out / name).read_bytes()
+    assert result.report_paths == [out / "tcpe-report.md", out / "tcpe-report.json"]
+
+
+def test_the_pooled_report_is_the_pooled_json(api, cli_out):
+    result, _ = api
+    pooled = json.loads((cli_out / "tcpe-report.json").read_text())
+    assert result.report.to_dict() == pooled
+    assert result.report._repr_markdown_() == (cli_out / "tcpe-report.md").read_text()
+    assert "<table>" in result.report._repr_html_()
+    assert "<table>" in result._repr_html_()
+    table = result.report.to_frame()
+    assert list(table.index) == ["all", "combined", "E", "dphi", "HD", "RB"]
+    assert table.loc["combined", "rmse"] == pytest.approx(pooled["methods"]["combined"]["rmse"])
+    assert pooled["settings"]["reference_given"] is False  # the default, as the command's
+
+
+def test_one_summary_per_trial(api, cli_out):
+    result, out = api
+    assert result.failed == [] and result.interrupted is None
+    assert [t.name for t in result.trials] == [f"{s}.c3d" for s in STEMS[:4]] + [
+        "pendulum_trial5.csv"]  # fmt: skip
+    pooled = json.loads((cli_out / "tcpe-report.json").read_text())
+    assert [t.name for t in result.trials] == [t["path"] for t in pooled["trials"]]
+    for trial, stem in zip(result.trials, STEMS):
+        assert isinstance(trial, TrialSummary) and trial.note is None
+        assert trial.report.to_dict() == json.loads(
+            (cli_out / f"{stem}.tcpe-report.json").read_text())  # fmt: skip
+        assert trial.outputs.frames == out / f"{stem}.tcpe.parquet"
+        table = pq.read_table(cli_out / f"{stem}.tcpe.parquet")
+        frames = trial.frames()
+        assert frames.equals(table.to_pandas())
+        assert frames.attrs == json.loads(table.schema.metadata[METADATA_KEY])
+    assert "5 trials" in repr(result)
+
+
+def test_a_list_of_files_and_a_file_that_fails(trials, tmp_path):
+    broken = tmp_path / "broken.c3d"
+    broken.write_bytes(b"not a c3d file at all" * 10)
+    files = [trials / "pendulum_trial2.c3d", broken, trials / "pendulum_trial5.csv"]
+    with pytest.warns(TcpeWarning, match=r"1 of 3 files failed \(BatchResult.failed\): "
+                      rf".*{broken.name}"):  # fmt: skip
+        result = tcpe_cli.batch(files, out=tmp_path / "api", jobs=1)
+    assert [t.path for t in result.trials] == [files[0], files[2]]
+    assert len(result.failed) == 1 and isinstance(result.failed[0], FailedTrial)
+    path, error = result.failed[0]
+    assert path == broken
+    done = tcpe_batch(*files, "--out", tmp_path / "cli", "--jobs", 1, cwd=tmp_path)
+    assert done.returncode == 1
+    assert f"tcpe: error: {error}" in done.stderr.splitlines()  # the line the command prints
+    assert result.report.to_dict() == json.loads((tmp_path / "cli" / "tcpe-report.json").read_text())
+
+
+def test_selections_as_lists_and_the_paper_comparison(trials, tmp_path):
+    one = [trials / "pendulum_trial1.c3d"]
+    by_text = tcpe_cli.batch(one, out=tmp_path / "a", cluster="markers5-11", jobs=1)
+    by_indices = tcpe_cli.batch(one, out=tmp_path / "b", cluster=range(4, 11), axis=[0, 1],
+                                reference=[0, 1, 2, 3], jobs=1)  # fmt: skip
+    a, b = by_text.report.to_dict(), by_indices.report.to_dict()
+    assert a["settings"]["reference_given"] is False and b["settings"]["reference_given"] is True
+    del a["settings"], b["settings"]
+    assert a == b
+    comparison = by_text.report.compare_paper()
+    assert comparison.loc["combined", ("paper", "rmse")] == PAPER_TABLE1["combined"]["rmse"]
+    assert comparison["here"].equals(by_text.report.to_frame())
+    with pytest.raises(SelectionError, match="'SOFT,1' can only be selected by its position"):
+        tcpe_cli.batch(one, out=tmp_path / "c", cluster=["SOFT,1", "SOFT2", "SOFT3"])
+    with pytest.raises(SelectionError, match="index -1 is negative"):
+        tcpe_cli.batch(one, out=tmp_path / "c", cluster=[-1, 5, 6])
+    with pytest.raises(InputFileError, match="no such file or folder"):
+        tcpe_cli.batch(tmp_path / "nowhere")
+    without = tcpe_cli.batch(one, out=tmp_path / "d", reference=None, jobs=1)
+    with pytest.raises(ValueError, match="no frame was compared with a ground truth"):
+        without.report.compare_paper()
+
+
+def test_trial_warnings_are_tcpe_warnings_naming_the_file(trials, tmp_path):
+    one = trials / "pendulum_trial1.c3d"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = tcpe_cli.batch(one, out=tmp_path, cluster="markers5-7", min_group=1, jobs=1)
+    messages = [str(w.message) for w in caught if w.category is TcpeWarning]
+    assert any(m.startswith(f"{one}: ") and "HD is not available" in m for m in messages)
+    assert any("HD is not available" in w for w in result.trials[0].warnings)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TcpeWarning)  # filterable by its class
+        tcpe_cli.batch(one, out=tmp_path, cluster="markers5-7", min_group=1, jobs=1)
+
+
+def test_the_package_attribute_batch_stays_the_function():
+    import tcpe_cli.batching  # the module that once had the name
+
+    assert tcpe_cli.batch is tcpe_cli.api.batch and callable(tcpe_cli.batch)
+    assert tcpe_cli.BatchResult is tcpe_cli.api.BatchResult
+    code = ("import tcpe_cli.batching, tcpe_cli\n"
+            "assert tcpe_cli.batch.__module__ == 'tcpe_cli.api', tcpe_cli.batch\n")  # fmt: skip
+    subprocess.run([sys.executable, "-c", code], check=True)
