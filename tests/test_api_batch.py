@@ -154,3 +154,24 @@ def test_the_package_attribute_batch_stays_the_function():
     code = ("import tcpe_cli.batching, tcpe_cli\n"
             "assert tcpe_cli.batch.__module__ == 'tcpe_cli.api', tcpe_cli.batch\n")  # fmt: skip
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_a_readers_warning_is_an_input_file_warning(tmp_path):
+    """A C3D file with blank POINT:UNITS: the reader's warning comes as InputFileWarning, once,
+    naming the file; the analysis' as TcpeWarning."""
+    from tcpe_cli.errors import InputFileWarning
+    from tcpe_cli.io.c3d import write_c3d_arrays
+    from tcpe_cli.simulate import simulate_trial
+
+    trial = simulate_trial(11, n_cycles=1)
+    path = tmp_path / "Gait.c3d"
+    write_c3d_arrays(path, trial.labels, trial.points, trial.rate, units="")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = tcpe_cli.batch(path, out=tmp_path / "out", cluster="markers5-7", min_group=1,
+                                jobs=1)  # fmt: skip
+    read = [str(w.message) for w in caught if w.category is InputFileWarning]
+    analysed = [str(w.message) for w in caught if w.category is TcpeWarning]
+    assert len(read) == 1 and read[0].startswith(f"{path}: ") and "UNITS is blank" in read[0]
+    assert analysed and all("UNITS" not in m for m in analysed)
+    assert read[0] == f"{path}: {result.trials[0].warnings[0]}"
