@@ -294,25 +294,58 @@ def analyse_cluster(
 ) -> ClusterResult:
     """TCPE, homogeneous-deformation and rigid-body rotations of a cluster, frame by frame.
 
+    The engine beneath :func:`tcpe_cli.analyse`, for marker arrays from any reader
+    (kineticstoolkit, pyomeca, a lab's own format): no file, no labels, no selection.
+
     Parameters
     ----------
-    points : (n_frames, n_markers, 3) ndarray, mm. The cluster; NaN where a marker is missing.
-    reference : (n_markers, 3) ndarray, mm. The cluster in the reference configuration.
-    axis : (3,) ndarray. The axis a3 of the angles phi(a3) (normalised here).
-    true_points, true_reference : (n_frames, m, 3) and (m, 3) ndarrays, mm, optional. Rigid
-        reference markers; their rigid-body fit (eq. 23) is the 'true' rotation.
-    settings : EngineSettings.
+    points : (n_frames, n_markers, 3) array_like, mm. The cluster's markers frame by frame
+        (frames first, then markers, then x, y, z), at least 3 markers; NaN where a marker is
+        missing. A missing marker leaves that frame's TCPEs with it out; the frame has TCPE
+        estimates while ``settings.min_group`` TCPEs remain (the fits need 4 markers for HD,
+        3 for RB).
+    reference : (n_markers, 3) array_like, mm. The same markers in the reference
+        configuration, usually one frame of ``points`` (``points[0]``) or a static trial.
+    axis : (3,) array_like. The axis a3 of the angles phi(a3), in the lab's frame (normalised
+        here): a lab axis (``[0, 0, 1]``) or the direction between two markers.
+    true_points : (n_frames, m, 3) array_like, mm, optional. Markers of a rigid body that moves
+        with the bone (the ground truth): their rigid-body fit (eq. 23) is the 'true' rotation.
+    true_reference : (m, 3) array_like, mm, optional. Those markers in the reference
+        configuration; given with ``true_points`` or not at all.
+    settings : EngineSettings. The filter (threshold, min_group), the Karcher iteration and the
+        threads; the defaults are the paper's.
     keep_tcpes : keep the per-TCPE arrays (n_frames, n_tcpes); False keeps only per-frame ones.
+
+    Millimetres are the unit of every length here and in a :class:`~tcpe_cli.trial.Trial`;
+    the rotations, angles and strains do not depend on it (every tolerance of the engine is
+    relative to the cluster's size), but points and references must share one unit.
 
     Returns
     -------
-    ClusterResult, with ``counts`` of the frames that lack each estimate.
+    ClusterResult
+        Per frame, for each method m of :data:`METHODS` ('true' only with ``true_points``):
+        ``angles[m]`` (n_frames,), deg, phi(a3) of eqs. 12-13; ``quaternions[m]``
+        (n_frames, 4), the rotation from the reference configuration, scalar first
+        (w, x, y, z, w >= 0; scipy's ``Rotation.from_quat`` takes ``q[:, [1, 2, 3, 0]]``);
+        ``rotations[m]`` (n_frames, 3, 3), the same as matrices. NaN where a method has no
+        estimate; ``counts`` says how many frames lack each. Also ``E_HD`` (||E|| of the
+        homogeneous fit), ``n_valid``, ``group_size``, ``E_max``, ``dphi_max`` (deg),
+        ``converged`` and ``HD_conditioning``, (n_frames,) each or a dict of them by group;
+        ``triangles`` (n_tcpes, 3), the marker indices of each TCPE; and with ``keep_tcpes``
+        the per-TCPE arrays (``E_norm``, ``phi``, ``N_combined``, ``in_combined``...),
+        (n_frames, n_tcpes) each.
 
     Raises
     ------
     ValueError
         Fewer than 3 markers, a reference of the wrong shape, only one of true_points and
         true_reference, or no frame.
+
+    See Also
+    --------
+    tcpe_cli.analyse : the same analysis of a trial file or a Trial, with the tables and the
+        report of ``tcpe run``.
+    iter_chunks : the same, block by block of frames, in bounded memory.
 
     Notes
     -----
@@ -329,6 +362,8 @@ def analyse_cluster(
 
     Examples
     --------
+    A cluster of 4 markers (mm) turning by 0.3 rad about z, one frame:
+
     >>> import numpy as np
     >>> from tcpe_cli.engine import analyse_cluster
     >>> X = np.array([[0, 0, 0], [50, 0, 0], [0, 40, 0], [10, 10, 30.]])
@@ -337,6 +372,28 @@ def analyse_cluster(
     >>> res = analyse_cluster((X @ Q.T)[None], X, [0, 0, 1])
     >>> round(float(res.angles['combined'][0]), 6), round(float(np.degrees(0.3)), 6)
     (17.188734, 17.188734)
+
+    A soft cluster of the sample data (markers 5-11 of a pendulum whose rigid rod, markers
+    1-4, gives the true angle), as arrays of (frames, markers, 3) in mm, to a table; the same
+    markers in metres give the same angles:
+
+    >>> from pathlib import Path
+    >>> import pandas as pd
+    >>> import tcpe_cli
+    >>> path = Path(tcpe_cli.__file__).parents[1] / "sample_data" / "pendulum_trial1.c3d"
+    >>> xyz = tcpe_cli.read_trial(path).points  # (1098, 11, 3), mm
+    >>> soft, rod = xyz[:, 4:11], xyz[:, :4]
+    >>> res = analyse_cluster(soft, soft[0], xyz[0, 1] - xyz[0, 0], true_points=rod,
+    ...                       true_reference=rod[0])
+    >>> table = pd.DataFrame({f"phi_{m}": a for m, a in res.angles.items()})
+    >>> table.shape, res.triangles.shape  # 7 methods; 35 TCPEs of 7 markers
+    ((1098, 7), (35, 3))
+    >>> error = table["phi_combined"] - table["phi_true"]
+    >>> bool(np.sqrt(np.mean(error**2)) < 0.5)  # RMSE, deg
+    True
+    >>> in_m = analyse_cluster(soft / 1000, soft[0] / 1000, xyz[0, 1] - xyz[0, 0])
+    >>> bool(np.allclose(in_m.angles["combined"], res.angles["combined"], atol=1e-9))
+    True
     """
     chunks = list(
         iter_chunks(
