@@ -69,7 +69,25 @@ class TcpeWarning(UserWarning):
     """What the analysis notices and ``tcpe run`` prints as ``tcpe: warning: ...``: a large
     share of frames without an estimate, a method not available for the cluster, a reference
     that is not rigid... Filter it as any warning:
-    ``warnings.simplefilter("ignore", tcpe_cli.TcpeWarning)``."""
+    ``warnings.simplefilter("ignore", tcpe_cli.TcpeWarning)``.
+
+    Examples
+    --------
+    A cluster of 3 markers has one TCPE and no homogeneous fit (HD needs 4 markers):
+
+    >>> import warnings
+    >>> from pathlib import Path
+    >>> import tcpe_cli
+    >>> path = Path(tcpe_cli.__file__).parents[1] / "sample_data" / "pendulum_trial1.c3d"
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always", tcpe_cli.TcpeWarning)
+    ...     result = tcpe_cli.analyse(path, cluster="markers5-7", min_group=1)
+    >>> any("HD is not available" in str(w.message) for w in caught)
+    True
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore", tcpe_cli.TcpeWarning)  # or silence them
+    ...     result = tcpe_cli.analyse(path, cluster="markers5-7", min_group=1)
+    """
 
 
 def _selection_text(value: MarkerSelection | None, labels: tuple[str, ...] | None, option: str,
@@ -305,6 +323,19 @@ class Result:
         Raises
         ------
         ValueError : an unknown method, or 'true' without reference markers.
+
+        Examples
+        --------
+        >>> from pathlib import Path
+        >>> import tcpe_cli
+        >>> path = Path(tcpe_cli.__file__).parents[1] / "sample_data" / "pendulum_trial1.c3d"
+        >>> result = tcpe_cli.analyse(path)
+        >>> rotations = result.rotations("combined")
+        >>> float(rotations[0].magnitude())  # the reference frame: no rotation
+        0.0
+        >>> error = rotations[300].inv() * result.rotations("true")[300]  # both in every frame
+        >>> bool(error.magnitude() < 0.01)  # rad
+        True
         """
         from scipy.spatial.transform import Rotation
 
@@ -318,7 +349,17 @@ class Result:
     def figures(self) -> dict[str, Figure]:
         """The trial's figures as matplotlib Figures, by name ('angles', 'strain', 'rotation',
         'selection'); nothing is written. They are not registered with pyplot: show one in a
-        notebook by ending a cell with it, or save it with ``fig.savefig``."""
+        notebook by ending a cell with it, or save it with ``fig.savefig``.
+
+        Examples
+        --------
+        >>> from pathlib import Path
+        >>> import tcpe_cli
+        >>> path = Path(tcpe_cli.__file__).parents[1] / "sample_data" / "pendulum_trial1.c3d"
+        >>> figures = tcpe_cli.analyse(path).figures()
+        >>> list(figures), type(figures["angles"]).__name__
+        (['angles', 'strain', 'rotation', 'selection'], 'Figure')
+        """
         from .output.figure_data import summarise_trial
         from .output.figures import FIGURE_SIZES, draw_figure
 
@@ -345,6 +386,17 @@ class Result:
         ValueError : the result was made from a Trial, not a file: analyse the file's path to
             save (the outputs record the file's checksum), or write ``result.frames`` yourself.
         TcpeError : as ``tcpe run``.
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> from pathlib import Path
+        >>> import tcpe_cli
+        >>> path = Path(tcpe_cli.__file__).parents[1] / "sample_data" / "pendulum_trial1.c3d"
+        >>> with tempfile.TemporaryDirectory() as out:
+        ...     written = tcpe_cli.analyse(path).save(out, plots=False)
+        >>> [p.name for p in written]
+        ['pendulum_trial1.tcpe.parquet', 'pendulum_trial1.tcpe-report.md', 'pendulum_trial1.tcpe-report.json']
         """
         from .run import RunOptions, process_file
 
@@ -457,7 +509,22 @@ def _trial_report(errors: TrialErrors, stem: str) -> Report:
 
 class FailedTrial(NamedTuple):
     """A trial of a batch that could not be processed: its file and the error's message (the
-    line ``tcpe batch`` prints after ``tcpe: error:``)."""
+    line ``tcpe batch`` prints after ``tcpe: error:``).
+
+    Examples
+    --------
+    >>> import tempfile, warnings
+    >>> from pathlib import Path
+    >>> import tcpe_cli
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     (Path(folder) / "empty.csv").write_text("")
+    ...     with warnings.catch_warnings():
+    ...         warnings.simplefilter("ignore", tcpe_cli.TcpeWarning)  # "1 of 1 files failed"
+    ...         result = tcpe_cli.batch(folder, out=Path(folder) / "out", jobs=1)
+    0
+    >>> [(path.name, "empty" in error) for path, error in result.failed]
+    [('empty.csv', True)]
+    """
 
     path: Path
     error: str

@@ -36,7 +36,19 @@ __all__ = [
 
 
 class TcpeError(Exception):
-    """Base class of the errors tcpe-cli raises on purpose."""
+    """Base class of the errors tcpe-cli raises on purpose.
+
+    Examples
+    --------
+    Catch every error of the tool, and only those (a bug stays a traceback):
+
+    >>> import tcpe_cli
+    >>> try:
+    ...     tcpe_cli.read_trial("no_such_trial.c3d")
+    ... except tcpe_cli.TcpeError as error:
+    ...     print(f"{type(error).__name__}: {error}")
+    InputFileError: no_such_trial.c3d: no such file
+    """
 
 
 class InputFileError(TcpeError, ValueError):
@@ -78,27 +90,79 @@ class InputFileError(TcpeError, ValueError):
 
 
 class UnsupportedFormatError(InputFileError):
-    """A file of a kind or variant that the tool does not read."""
+    """A file of a kind or variant that the tool does not read.
+
+    Examples
+    --------
+    >>> from tcpe_cli.errors import InputFileError, UnsupportedFormatError
+    >>> error = UnsupportedFormatError("a MIPS (big-endian floating point) C3D file", "a.c3d")
+    >>> isinstance(error, InputFileError), str(error)
+    (True, 'a.c3d: a MIPS (big-endian floating point) C3D file')
+    """
 
 
 class TruncatedFileError(InputFileError):
-    """A file shorter than the data it declares."""
+    """A file shorter than the data it declares.
+
+    Examples
+    --------
+    >>> from tcpe_cli.errors import TruncatedFileError
+    >>> print(TruncatedFileError("declares 1200 frames, holds 800", "trial.c3d"))
+    trial.c3d: declares 1200 frames, holds 800
+    """
 
 
 class ParseFailedError(InputFileError):
-    """The C3D parser crashed or did not finish within its time limit."""
+    """The C3D parser crashed or did not finish within its time limit.
+
+    Examples
+    --------
+    >>> from tcpe_cli.errors import ParseFailedError
+    >>> print(ParseFailedError("the C3D parser did not finish in 60 s", "trial.c3d"))
+    trial.c3d: the C3D parser did not finish in 60 s
+    """
 
 
 class SelectionError(TcpeError, ValueError):
-    """A marker selection that does not fit the trial."""
+    """A marker selection that does not fit the trial.
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> import tcpe_cli
+    >>> path = Path(tcpe_cli.__file__).parents[1] / "sample_data" / "pendulum_trial1.c3d"
+    >>> try:
+    ...     tcpe_cli.analyse(path, cluster=[4, 5, 40])
+    ... except tcpe_cli.SelectionError as error:
+    ...     print(error)
+    --cluster: index 40 is out of range: this trial has markers 0-10 (0-based)
+    """
 
 
 class SettingsError(TcpeError, ValueError):
-    """Settings that cannot be used with this trial."""
+    """Settings that cannot be used with this trial.
+
+    Examples
+    --------
+    >>> import tcpe_cli
+    >>> try:
+    ...     tcpe_cli.batch("sample_data", jobs=0)
+    ... except tcpe_cli.SettingsError as error:
+    ...     print(error)
+    --jobs must be at least 1, got 0
+    """
 
 
 class OutputError(TcpeError, OSError):
-    """Outputs that cannot be written."""
+    """Outputs that cannot be written.
+
+    Examples
+    --------
+    >>> from tcpe_cli.errors import OutputError
+    >>> error = OutputError("results/trial1.tcpe.parquet: No space left on device")
+    >>> isinstance(error, OSError)
+    True
+    """
 
 
 class InputFileWarning(UserWarning):
@@ -107,4 +171,13 @@ class InputFileWarning(UserWarning):
     The warning reads ``FILE: message``; the message alone is kept in
     :attr:`tcpe_cli.trial.Trial.warnings`. The command line does not let these warnings through:
     it prints each trial's kept messages once, as ``tcpe: warning: FILE: message``.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> from tcpe_cli.errors import InputFileWarning
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore", InputFileWarning)  # the reader's notes, silenced
+    ...     warnings.warn("trial.c3d: POINT:UNITS is blank: coordinates read as mm",
+    ...                   InputFileWarning)
     """

@@ -173,14 +173,19 @@ def test_wheel_without_extras_runs_and_names_the_dask_extra(tmp_path):
                 cwd=tmp_path, env=env, timeout=240)  # fmt: skip
     _skip_if_no_index(done, "installing the wheel's dependencies")
 
-    # the tcpe there is the wheel's, and that environment has no Dask
-    probe = ("import importlib.util, tcpe_cli; print(tcpe_cli.__file__); "
-             "print(importlib.util.find_spec('dask') is None)")  # fmt: skip
-    done = _run([python, "-c", probe], cwd=tmp_path, env=env, timeout=60)
+    # the tcpe there is the wheel's, that environment has no Dask, the package says it is typed
+    # (PEP 561) and its API runs
+    probe = ("import importlib.util, pathlib, sys, tcpe_cli; print(tcpe_cli.__file__); "
+             "print(importlib.util.find_spec('dask') is None); "
+             "print(pathlib.Path(tcpe_cli.__file__).with_name('py.typed').is_file()); "
+             "print(tcpe_cli.analyse(sys.argv[1]).report.kind.value)")  # fmt: skip
+    done = _run([python, "-c", probe, SAMPLE], cwd=tmp_path, env=env, timeout=120)
     assert done.returncode == 0, done.stderr
-    where, no_dask = done.stdout.split()
+    where, no_dask, typed, kind = done.stdout.split()
     assert Path(where).resolve().is_relative_to(venv.resolve()), where
     assert no_dask == "True"
+    assert typed == "True"
+    assert kind == "errors"
 
     tcpe = bindir / "tcpe"
     work = tmp_path / "work"
