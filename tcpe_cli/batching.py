@@ -431,8 +431,9 @@ def _write_pooled(result: BatchRun, settings: Settings, options: RunOptions,
     ok = [i for i in items if i.errors is not None]
     failures = [(str(i.path), i.error) for i in items if i.error is not None]
     report = pooled_report([i.errors for i in ok], failures)
-    for trial, item in zip(report.trials, ok):
-        trial.path = item.rel
+    for segment in [report, *(report.segments or {}).values()]:  # each pooled segment's too
+        for trial, item in zip(segment.trials, ok):
+            trial.path = item.rel
     report.settings = asdict(settings)
     if result.interrupted is not None:
         report.interrupted = signal.Signals(result.interrupted).name

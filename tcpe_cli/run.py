@@ -19,10 +19,10 @@ from .files import OutputSet, output_set, sha256_of
 from .io import read_trial
 from .output.parquet import (
     TriangleTableWriter,
+    frame_table,
     joints_table,
     markers_table,
     segments_frame_table,
-    write_frames,
     write_table,
 )
 from .output.paths import OutputPaths, output_paths
@@ -33,9 +33,13 @@ from .table1 import Report, TrialErrors, trial_errors, trial_report
 from .trial import Trial
 
 if TYPE_CHECKING:
+    import pyarrow as pa
+
+    from .bodies import JointResult, SegmentPoints
     from .output.figure_data import FigureData
 
-__all__ = ["EXPORTS", "RunOptions", "RunProgress", "process_file"]
+__all__ = ["EXPORTS", "RunOptions", "RunProgress", "TrialProducts", "process_file",
+           "trial_products"]
 
 #: The formats --export writes.
 EXPORTS = ("c3d", "trc")
@@ -223,87 +227,146 @@ def _poses_asked(settings: Settings, options: RunOptions) -> bool:
                 or options.static is not None or options.export)  # fmt: skip
 
 
+@dataclass
+class TrialProducts:
+    """What one trial's outputs are made of, computed, not yet written: what ``tcpe run``
+    writes and :func:`tcpe_cli.analyse` hands to Python.
+
+    Attributes
+    ----------
+    results : each segment's TrialResult, in the settings' order (one without segments).
+    errors : the TrialErrors of a pooled report (with segments, each segment's inside).
+    points : each segment's markers and landmarks reconstructed by the pose method, where
+        poses were asked for (:func:`_poses_asked`); None otherwise.
+    joints : the joints' rotations and angles.
+    metadata : the settings and selections the tables record.
+    """
+
+    results: list[TrialResult]
+    errors: TrialErrors
+    points: list[SegmentPoints] | None
+    joints: list[JointResult]
+    metadata: dict
+
+    @property
+    def segmented(self) -> bool:
+        return bool(self.results[0].settings.segments)
+
+    def frames_table(self) -> pa.Table:
+        """``<stem>.tcpe.parquet``: one row a frame (and segment)."""
+        if not self.segmented:
+            return frame_table(self.results[0], self.metadata)
+        # a column's metadata is one for all segments: each one's flag is its own
+        metadata = {**self.metadata, "segments": {
+            name: {**described, "deformable_unreliable": tr.deformable_unreliable}
+            for (name, described), tr in zip(self.metadata["segments"].items(), self.results)}}  # fmt: skip
+        return segments_frame_table(self.results, metadata)
+
+    def markers_table(self) -> pa.Table:
+        """``<stem>.tcpe-markers.parquet``: one row a frame and point."""
+        trial = self.results[0].trial
+        return markers_table(self.points, trial.frames, trial.times, self.metadata)
+
+    def joints_table(self) -> pa.Table:
+        """``<stem>.tcpe-joints.parquet``: one row a frame, joint and method."""
+        trial = self.results[0].trial
+        return joints_table(self.joints, trial.frames, trial.times, self.metadata)
+
+
+def trial_products(results: list[TrialResult], metadata: dict, stem: str, *,
+                   poses: bool) -> TrialProducts:  # fmt: skip
+    """A trial's errors, reconstructed points and joints from its segments' results.
+
+    Parameters
+    ----------
+    results : each segment's TrialResult.
+    metadata : the tables' metadata (:func:`_metadata`).
+    stem : the trial's name in its report.
+    poses : reconstruct the markers and landmarks (and the joints): :func:`_poses_asked`.
+    """
+    trial, settings = results[0].trial, results[0].settings
+    errors = [trial_errors(tr, stem) for tr in results]
+    points, joints = None, []
+    if poses:
+        from .bodies import joint_results, joint_summary, pose_summary, segment_points
+
+        points = [segment_points(tr, settings.pose_method) for tr in results]
+        for e, tr, p in zip(errors, results, points):
+            e.poses = pose_summary(tr, p)
+        if settings.joints:
+            joints = joint_results({tr.selection.segment: tr for tr in results}, settings.joints)
+    if not settings.segments:
+        return TrialProducts(results, errors[0], points, joints, metadata)
+    for e, tr in zip(errors, results):  # a segment's own notes go in its section
+        e.segment = tr.selection.segment
+        e.warnings = [w for w in e.warnings if w not in trial.warnings]
+        e.reader_warnings = 0
+    container = TrialErrors(
+        trial=stem, frames=trial.n_frames, errors={}, deformable=errors[0].deformable[:0],
+        angle_min={}, angle_max={}, deformation={}, counts={}, has_reference=False,
+        deformable_rule=errors[0].deformable_rule, warnings=list(trial.warnings),
+        reader_warnings=len(trial.warnings), segments=errors,
+        joints=joint_summary(joints) if joints else None,
+    )  # fmt: skip
+    return TrialProducts(results, container, points, joints, metadata)
+
+
+def _write_products(products: TrialProducts, staged: OutputPaths, final: OutputPaths,
+                    options: RunOptions) -> list[Path]:  # fmt: skip
+    """Write the tables and exports into ``staged``; return their ``final`` paths."""
+    trial = products.results[0].trial
+    write_table(products.frames_table(), staged.frames)
+    written = [final.frames]
+    if products.points is not None:
+        write_table(products.markers_table(), staged.markers)
+        written.append(final.markers)
+    if products.joints:
+        write_table(products.joints_table(), staged.joints)
+        written.append(final.joints)
+    if options.export:
+        from .bodies import export_points
+
+        exported = export_points(trial, products.points)
+    if "c3d" in options.export:
+        from .output.c3d_export import write_c3d_export  # ezc3d only when exporting
+
+        write_c3d_export(staged.c3d, source=trial.source if _is_c3d(trial) else None,
+                         labels=trial.labels, points=trial.points, rate=trial.rate,
+                         first_frame=trial.first_frame, replaced=exported.replaced,
+                         added=exported.added, parameters=_c3d_parameters(products.metadata))  # fmt: skip
+        written.append(final.c3d)
+    if "trc" in options.export:
+        labels, xyz = exported.trc_points(trial)
+        write_trc(staged.trc, labels=labels, points=xyz, rate=trial.rate,
+                  first_frame=trial.first_frame)  # fmt: skip
+        written.append(final.trc)
+    return written
+
+
 def _write_set(
     outputs: OutputSet, out: Path, stem: str, analyses: tuple[Analysis, ...], metadata: dict,
     options: RunOptions, progress: RunProgress | None,
 ) -> tuple[TrialErrors, Report]:  # fmt: skip
     """Run the engine on every segment and write every output of the trial into ``outputs``;
     then commit it."""
-    trial = analyses[0].trial
     settings = analyses[0].settings
-    segmented = bool(settings.segments)
-    names = [a.selection.segment for a in analyses] if segmented else None
+    names = [a.selection.segment for a in analyses] if settings.segments else None
     staged = output_paths(outputs.stage, stem, names, bool(settings.joints))
     final = output_paths(out, stem, names, bool(settings.joints))
-    poses = _poses_asked(settings, options)
-    written = [final.frames, final.report_md, final.report_json]
     results, summaries = [], []
     if progress is not None:
         progress.started(analyses[0])
     for k, analysis in enumerate(analyses):
         tr, summary = _run_segment(analysis, staged, metadata, options, progress, k,
-                                   len(analyses))
+                                   len(analyses))  # fmt: skip
         results.append(tr)
         summaries.append(summary)
-    if options.triangles:
-        written.append(final.triangles)
-    if segmented:  # a column's metadata is one for all segments: each one's flag is its own
-        frames_metadata = {**metadata, "segments": {
-            name: {**described, "deformable_unreliable": tr.deformable_unreliable}
-            for (name, described), tr in zip(metadata["segments"].items(), results)}}  # fmt: skip
-        write_table(segments_frame_table(results, frames_metadata), staged.frames)
-    else:
-        write_frames(results[0], staged.frames, metadata)
-    errors = [trial_errors(tr, stem) for tr in results]
-    joints = []
-    if poses:
-        from .bodies import (
-            export_points,
-            joint_results,
-            joint_summary,
-            pose_summary,
-            segment_points,
-        )
-
-        points = [segment_points(tr, settings.pose_method) for tr in results]
-        for e, tr, p in zip(errors, results, points):
-            e.poses = pose_summary(tr, p)
-        write_table(markers_table(points, trial.frames, trial.times, metadata), staged.markers)
-        written.append(final.markers)
-        if settings.joints:
-            joints = joint_results({tr.selection.segment: tr for tr in results}, settings.joints)
-            write_table(joints_table(joints, trial.frames, trial.times, metadata), staged.joints)
-            written.append(final.joints)
-        if options.export:
-            exported = export_points(trial, points)
-        if "c3d" in options.export:
-            from .output.c3d_export import write_c3d_export  # ezc3d only when exporting
-
-            write_c3d_export(staged.c3d, source=trial.source if _is_c3d(trial) else None,
-                             labels=trial.labels, points=trial.points, rate=trial.rate,
-                             first_frame=trial.first_frame, replaced=exported.replaced,
-                             added=exported.added, parameters=_c3d_parameters(metadata))  # fmt: skip
-            written.append(final.c3d)
-        if "trc" in options.export:
-            labels, xyz = exported.trc_points(trial)
-            write_trc(staged.trc, labels=labels, points=xyz, rate=trial.rate,
-                      first_frame=trial.first_frame)  # fmt: skip
-            written.append(final.trc)
-    if segmented:
-        for e, tr in zip(errors, results):  # a segment's own notes go in its section
-            e.segment = tr.selection.segment
-            e.warnings = [w for w in e.warnings if w not in trial.warnings]
-        trial_warnings = list(trial.warnings)
-        errors = TrialErrors(trial=stem, frames=trial.n_frames, errors={},
-                             deformable=errors[0].deformable[:0], angle_min={}, angle_max={},
-                             deformation={}, counts={}, has_reference=False,
-                             deformable_rule=errors[0].deformable_rule,
-                             warnings=trial_warnings, segments=errors,
-                             joints=joint_summary(joints) if joints else None)  # fmt: skip
-    else:
-        errors = errors[0]
-    if options.plots:
-        written += final.plots()
+    products = trial_products(results, metadata, stem, poses=_poses_asked(settings, options))
+    written = _write_products(products, staged, final, options)
+    written += [final.report_md, final.report_json]
+    written += [final.triangles] if options.triangles else []
+    written += final.plots() if options.plots else []
+    errors = products.errors
     stale = [p for p in final.every_output() if p not in written]
     if stale:
         errors.warnings.append(
@@ -315,8 +378,8 @@ def _write_set(
     if options.plots:
         from .output.figures import write_segment_figures, write_trial_figures
 
-        if segmented or joints:
-            write_segment_figures(results, summaries, joints, report, staged)
+        if products.segmented:
+            write_segment_figures(results, summaries, products.joints, report, staged)
         else:
             write_trial_figures(results[0], report, staged, summaries[0])
     outputs.commit(stale)
