@@ -13,22 +13,36 @@ import json
 import numbers
 import os
 import warnings
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from .errors import InputFileWarning, SelectionError
+from .errors import InputFileWarning, SelectionError, SettingsError
 from .files import sha256_of
 from .io import read_trial
-from .output.parquet import TriangleTableWriter, frame_table
+from .output.parquet import METADATA_KEY, TriangleTableWriter
 from .output.paths import OutputPaths, output_paths
 from .output.report import report_json, report_markdown
-from .pipeline import DEFAULT_REFERENCE, Settings, TrialResult, prepare
-from .table1 import PAPER_TABLE1, TABLE_METHODS, Report, TrialErrors, table1, trial_errors
+from .pipeline import (
+    CLUSTER_SEGMENT,
+    DEFAULT_REFERENCE,
+    Joint,
+    Segment,
+    Settings,
+    TrialResult,
+    prepare_segments,
+)
+from .table1 import (
+    PAPER_TABLE1,
+    TABLE_METHODS,
+    Report,
+    TrialErrors,
+    trial_report,
+)
 from .trial import Trial
 
 if TYPE_CHECKING:
@@ -37,6 +51,7 @@ if TYPE_CHECKING:
     from scipy.spatial.transform import Rotation
 
     from .batching import BatchRun
+    from .run import RunOptions, TrialProducts
 
 __all__ = [
     "BatchResult",
@@ -137,21 +152,64 @@ def _selection_text(value: MarkerSelection | None, labels: tuple[str, ...] | Non
     return ",".join(tokens)
 
 
-def _settings(labels: tuple[str, ...] | None, axis: MarkerSelection,
+def _settings(labels: tuple[str, ...] | None, axis: MarkerSelection | None,
               reference: MarkerSelection | None, cluster: MarkerSelection | None,
               ref_frame: int | None, threshold: float, min_group: int,
-              deformable_strain: float) -> Settings:  # fmt: skip
+              deformable_strain: float, *, segments: Mapping[str, Any] | None = None,
+              landmarks: Mapping[str, MarkerSelection] | None = None,
+              joints: Mapping[str, str | Sequence[str]] | None = None,
+              pose_method: str = "combined", static_frames: str | Sequence[int] | None = None,
+              landmark_labels: tuple[str, ...] | None = None) -> Settings:  # fmt: skip
     """The pipeline's Settings from the API's arguments, as the command line makes them: a
     reference passed (even the default's text) is the caller's choice."""
     given = reference is not _DEFAULT_REFERENCE
     if isinstance(reference, str) and reference.strip().lower() == "none":
         reference = None
+    landmarks = dict(landmarks or {})
+    lm_labels = landmark_labels if landmark_labels is not None else labels
+    built = []
+    for name, value in (segments or {}).items():
+        spec = dict(value) if isinstance(value, Mapping) else {"markers": value}
+        unknown = set(spec) - {"markers", "landmarks", "reference"}
+        if unknown or "markers" not in spec:
+            raise SettingsError(f"segments[{name!r}]: a selection of markers, or a dict of "
+                                "'markers' (required), 'landmarks' and 'reference'"
+                                + (f", not {', '.join(sorted(unknown))}" if unknown else ""))  # fmt: skip
+        lm = [spec["landmarks"]] if spec.get("landmarks") is not None else []
+        lm += [landmarks.pop(name)] if name in landmarks else []
+        texts = [_selection_text(v, lm_labels, f"--landmark {name}") for v in lm]
+        built.append(Segment(
+            name, _selection_text(spec["markers"], labels, f"--segment {name}"),
+            ",".join(texts) if texts else None,
+            _selection_text(spec.get("reference"), labels, f"--reference {name}")))  # fmt: skip
+    cluster_landmarks = None
+    if landmarks:
+        if built or set(landmarks) != {CLUSTER_SEGMENT}:
+            raise SettingsError(f"landmarks: no segment {', '.join(map(repr, landmarks))} "
+                                f"(segments: {', '.join(s.name for s in built) or 'cluster'})")  # fmt: skip
+        cluster_landmarks = _selection_text(landmarks[CLUSTER_SEGMENT], lm_labels, "--landmark")
+    if built:
+        if given and reference is not None:
+            raise SettingsError("with segments, give each segment's truth markers in "
+                                "segments={name: {'markers': ..., 'reference': ...}}")  # fmt: skip
+        reference, given = None, False
+    joint_specs = []
+    for name, value in (joints or {}).items():
+        parts = value.split(":") if isinstance(value, str) else list(value)
+        if len(parts) not in (2, 3):
+            raise SettingsError(f"joints[{name!r}]: 'PROXIMAL:DISTAL[:SEQUENCE]' or a tuple "
+                                f"(proximal, distal[, sequence]), got {value!r}")  # fmt: skip
+        joint_specs.append(Joint(name, *parts))
+    if static_frames is not None and not isinstance(static_frames, str):
+        first, last = static_frames
+        static_frames = f"{first}:{last}"
     return Settings(
         axis=_selection_text(axis, labels, "--axis", axis=True),
         reference=_selection_text(reference, labels, "--reference"),
         cluster=_selection_text(cluster, labels, "--cluster"), ref_frame=ref_frame,
         threshold=threshold, min_group=min_group, deformable_strain=deformable_strain,
-        reference_given=given,
+        reference_given=given, segments=tuple(built), landmarks=cluster_landmarks,
+        joints=tuple(joint_specs), pose_method=pose_method, static_frames=static_frames,
     )  # fmt: skip
 
 
@@ -163,6 +221,7 @@ class TableReport:
 
     Examples
     --------
+    >>> from tcpe_cli.table1 import table1
     >>> from tcpe_cli.table1 import table1
     >>> report = TableReport(table1([], "pooled"))
     >>> report.kind.value, report.to_dict()["no_trial"]
@@ -208,6 +267,7 @@ class TableReport:
         Examples
         --------
         >>> from tcpe_cli.table1 import table1
+        >>> from tcpe_cli.table1 import table1
         >>> TableReport(table1([], "pooled")).compare_paper()
         Traceback (most recent call last):
             ...
@@ -235,15 +295,20 @@ class TableReport:
 
 
 class Result:
-    """One analysed trial: its per-frame table, Table 1, per-TCPE table, rotations, figures.
+    """One analysed trial: its per-frame table, Table 1, per-TCPE table, rotations, figures;
+    with segments, landmarks, joints or a static trial, also its poses, reconstructed markers
+    and joints.
 
     Made by :func:`analyse`; the tables are those ``tcpe run`` writes.
 
     Attributes
     ----------
-    trial_result : the :class:`~tcpe_cli.pipeline.TrialResult` (with the per-TCPE arrays).
+    products : the :class:`~tcpe_cli.run.TrialProducts`: each segment's
+        :class:`~tcpe_cli.pipeline.TrialResult` (with the per-TCPE arrays), the errors, the
+        reconstructed points and the joints.
     metadata : the settings and selection, as the Parquet files record them.
-    report : :class:`TableReport`, Table 1 of the trial.
+    report : :class:`TableReport`, Table 1 of the trial (with segments, each segment's in
+        ``report.segments``).
     name : the trial's name (its file's stem, or 'trial').
 
     Examples
@@ -263,35 +328,105 @@ class Result:
     ['E_norm', 'N_E', 'N_combined']
     """
 
-    def __init__(self, trial_result: TrialResult, metadata: dict, report: Report, name: str,
-                 source: Path | None, parse_timeout: float, threads: int | None):  # fmt: skip
-        self.trial_result = trial_result
-        self.metadata = metadata
+    def __init__(self, products: TrialProducts, report: Report, name: str,
+                 source: Path | None, options: RunOptions):  # fmt: skip
+        self.products = products
+        self.metadata = products.metadata
         self.report = TableReport(report)
         self.name = name
         self._source = source
-        self._parse_timeout = parse_timeout
-        self._threads = threads
+        self._options = options
+
+    @property
+    def trial_result(self) -> TrialResult:
+        """The first (without segments, the only) segment's TrialResult."""
+        return self.products.results[0]
+
+    @property
+    def segments(self) -> dict[str, TrialResult]:
+        """Each segment's TrialResult, by name ('cluster' without segments)."""
+        return {tr.selection.segment: tr for tr in self.products.results}
+
+    def _segment(self, segment: str | None) -> TrialResult:
+        segments = self.segments
+        if segment is None:
+            if len(segments) > 1:
+                raise ValueError(f"this trial has segments {', '.join(segments)}: name one")
+            return self.trial_result
+        if segment not in segments:
+            raise ValueError(f"segment must be one of {', '.join(segments)}, got {segment!r}")
+        return segments[segment]
 
     def __repr__(self) -> str:
-        tr = self.trial_result
-        return (f"<Result {self.name!r}: {tr.trial.n_frames} frames, {len(tr.tcpe_labels)} "
+        trs = self.products.results
+        n_tcpes = sum(len(tr.tcpe_labels) for tr in trs)
+        what = f", {len(trs)} segments" if self.products.segmented else ""
+        return (f"<Result {self.name!r}: {trs[0].trial.n_frames} frames{what}, {n_tcpes} "
                 f"TCPEs, {self.report.kind.value}>")  # fmt: skip
+
+    def _frame(self, table) -> pd.DataFrame:
+        """A table as a DataFrame, the metadata it records in ``attrs``."""
+        frame = table.to_pandas()
+        frame.attrs = json.loads(table.schema.metadata[METADATA_KEY])
+        return frame
 
     @cached_property
     def frames(self) -> pd.DataFrame:
-        """The per-frame table: the columns and values of ``<stem>.tcpe.parquet``, the metadata
-        dict in ``DataFrame.attrs``."""
-        frame = frame_table(self.trial_result).to_pandas()
+        """The per-frame table: the columns and values of ``<stem>.tcpe.parquet`` (with
+        segments, a row a frame and segment), the metadata dict in ``DataFrame.attrs``."""
+        return self._frame(self.products.frames_table())
+
+    @cached_property
+    def markers(self) -> pd.DataFrame:
+        """The reconstructed markers and landmarks: ``<stem>.tcpe-markers.parquet``'s columns
+        and values. Raises ValueError where no pose was asked for (no segments, landmarks,
+        joints, static or export)."""
+        if self.products.points is None:
+            raise ValueError("no poses were asked for: give segments, landmarks, joints or a "
+                             "static trial")  # fmt: skip
+        return self._frame(self.products.markers_table())
+
+    @cached_property
+    def joints(self) -> pd.DataFrame:
+        """The joints' rotations and angles: ``<stem>.tcpe-joints.parquet``'s columns and
+        values. Raises ValueError without joints."""
+        if not self.products.joints:
+            raise ValueError("no joints were asked for: give joints={'knee': 'thigh:shank'}")
+        return self._frame(self.products.joints_table())
+
+    @cached_property
+    def poses(self) -> pd.DataFrame:
+        """Every estimate's pose x = R X + t, long form: one row a frame, segment and method
+        with an estimate: ``frame``, ``time_s``, ``segment``, ``method``, ``q_w``, ``q_x``,
+        ``q_y``, ``q_z`` (R, scalar first) and ``t_x``, ``t_y``, ``t_z`` (mm)."""
+        import pandas as pd
+
+        parts = []
+        for tr in self.products.results:
+            r = tr.result
+            for m, q in r.quaternions.items():
+                t = r.translations[m]
+                ok = np.isfinite(q).all(-1)
+                parts.append(pd.DataFrame({
+                    "frame": tr.trial.frames[ok].astype(np.int64), "time_s": tr.trial.times[ok],
+                    "segment": tr.selection.segment, "method": m,
+                    **{f"q_{c}": q[ok, k] for k, c in enumerate("wxyz")},
+                    **{f"t_{c}": t[ok, k] for k, c in enumerate("xyz")},
+                }))  # fmt: skip
+        frame = pd.concat(parts, ignore_index=True).sort_values(
+            ["frame", "segment", "method"], kind="stable", ignore_index=True)
+        for column in ("segment", "method"):
+            frame[column] = frame[column].astype("category")
         frame.attrs = json.loads(json.dumps(self.metadata))
         return frame
 
-    def triangles(self) -> pd.DataFrame:
+    def triangles(self, segment: str | None = None) -> pd.DataFrame:
         """The per-TCPE table: one row a frame and TCPE, the columns of
-        ``<stem>.tcpe-triangles.parquet`` (``tcpe`` a categorical of the TCPE names)."""
+        ``<stem>.tcpe-triangles.parquet`` (``tcpe`` a categorical of the TCPE names); with
+        segments, of the segment named."""
         import pandas as pd
 
-        tr = self.trial_result
+        tr = self._segment(segment)
         r = tr.result
         n_frames, n_tcpes = r.valid.shape
         columns: dict[str, Any] = {
@@ -306,13 +441,14 @@ class Result:
         frame.attrs = json.loads(json.dumps(self.metadata))
         return frame
 
-    def rotations(self, method: str) -> Rotation:
+    def rotations(self, method: str, segment: str | None = None) -> Rotation:
         """A method's whole rotations, as one scipy ``Rotation`` per frame with an estimate.
 
         Parameters
         ----------
         method : one of :data:`~tcpe_cli.engine.METHODS` ('all', 'combined', 'E', 'dphi',
             'HD', 'RB', 'true').
+        segment : with segments, the segment's name.
 
         Returns
         -------
@@ -322,7 +458,7 @@ class Result:
 
         Raises
         ------
-        ValueError : an unknown method, or 'true' without reference markers.
+        ValueError : an unknown method or segment, or 'true' without reference markers.
 
         Examples
         --------
@@ -339,7 +475,7 @@ class Result:
         """
         from scipy.spatial.transform import Rotation
 
-        quaternions = self.trial_result.result.quaternions
+        quaternions = self._segment(segment).result.quaternions
         if method not in quaternions:
             raise ValueError(f"method must be one of {', '.join(quaternions)}, got {method!r}")
         q = np.asarray(quaternions[method], dtype=np.float64)  # (n_frames, 4), w x y z
@@ -348,8 +484,9 @@ class Result:
 
     def figures(self) -> dict[str, Figure]:
         """The trial's figures as matplotlib Figures, by name ('angles', 'strain', 'rotation',
-        'selection'); nothing is written. They are not registered with pyplot: show one in a
-        notebook by ending a cell with it, or save it with ``fig.savefig``.
+        'selection'; with segments ``<segment>-<name>`` and 'joints'), as ``tcpe run`` draws
+        them; nothing is written. They are not registered with pyplot: show one in a notebook
+        by ending a cell with it, or save it with ``fig.savefig``.
 
         Examples
         --------
@@ -361,13 +498,26 @@ class Result:
         (['angles', 'strain', 'rotation', 'selection'], 'Figure')
         """
         from .output.figure_data import summarise_trial
-        from .output.figures import FIGURE_SIZES, draw_figure
+        from .output.figures import FIGURE_SIZES, draw_figure, draw_joints
 
-        data = summarise_trial(self.trial_result)
-        return {key: draw_figure(key, self.trial_result, self.name, data) for key in FIGURE_SIZES}
+        if not self.products.segmented:
+            data = summarise_trial(self.trial_result)
+            return {key: draw_figure(key, self.trial_result, self.name, data)
+                    for key in FIGURE_SIZES}  # fmt: skip
+        out = {}
+        for tr in self.products.results:
+            data = summarise_trial(tr)
+            for key in FIGURE_SIZES:
+                out[f"{tr.selection.segment}-{key}"] = draw_figure(
+                    key, tr, self.name, data, segment=tr.selection.segment)
+        if self.products.joints:
+            out["joints"] = draw_joints(self.products.joints, self.trial_result.trial.times,
+                                        self.name)  # fmt: skip
+        return out
 
     def save(self, folder: str | os.PathLike[str], *, plots: bool = True) -> list[Path]:
-        """Write what ``tcpe run --out folder`` writes (``--no-plots`` for ``plots=False``).
+        """Write what ``tcpe run --out folder`` writes with the same settings (``--no-plots``
+        for ``plots=False``; the static trial and the exports given to :func:`analyse`).
 
         The file is read and analysed again by the same code as ``tcpe run``
         (:func:`~tcpe_cli.run.process_file`), so the files are the command's.
@@ -383,8 +533,9 @@ class Result:
 
         Raises
         ------
-        ValueError : the result was made from a Trial, not a file: analyse the file's path to
-            save (the outputs record the file's checksum), or write ``result.frames`` yourself.
+        ValueError : the result was made from a Trial (or with a static Trial), not a file:
+            analyse the file's path to save (the outputs record the file's checksum), or write
+            ``result.frames`` yourself.
         TcpeError : as ``tcpe run``.
 
         Examples
@@ -398,22 +549,26 @@ class Result:
         >>> [p.name for p in written]
         ['pendulum_trial1.tcpe.parquet', 'pendulum_trial1.tcpe-report.md', 'pendulum_trial1.tcpe-report.json']
         """
-        from .run import RunOptions, process_file
+        from .run import process_file
 
         if self._source is None:
             raise ValueError(
                 "save needs a file source: this result was analysed from a Trial; call "
-                "tcpe_cli.analyse(path) on the trial's file to save what 'tcpe run' writes"
+                "tcpe_cli.analyse(path, static=path) on the files to save what 'tcpe run' "
+                "writes"
             )
-        settings = self.trial_result.settings
-        options = RunOptions(plots=plots, parse_timeout=self._parse_timeout,
-                             threads=self._threads)  # fmt: skip
-        _, report = process_file(self._source, folder, settings, options)
+        options = replace(self._options, plots=plots)
+        _, report = process_file(self._source, folder, self.trial_result.settings, options)
         known = len(self.report.warnings or [])
         for w in (report.warnings or [])[known:]:  # what saving noticed (outputs removed)
             warnings.warn(f"{self._source}: {w}", TcpeWarning, stacklevel=2)
-        paths = output_paths(folder, self.name)
+        settings = self.trial_result.settings
+        names = list(self.segments) if settings.segments else None
+        paths = output_paths(folder, self.name, names, bool(settings.joints))
         written = [paths.frames, paths.report_md, paths.report_json]
+        written += [paths.markers] if self.products.points is not None else []
+        written += [paths.joints] if self.products.joints else []
+        written += [getattr(paths, e) for e in options.export]
         if plots:
             written += [*paths.figures.values(), paths.report_html]
         return written
@@ -422,13 +577,20 @@ class Result:
 def analyse(
     source: str | os.PathLike[str] | Trial,
     *,
-    axis: MarkerSelection = "markers1-2",
+    axis: MarkerSelection | None = None,
     reference: MarkerSelection | None = _DEFAULT_REFERENCE,
     cluster: MarkerSelection | None = None,
     ref_frame: int | None = None,
     threshold: float = 0.1,
     min_group: int = 3,
     deformable_strain: float = 0.1,
+    segments: Mapping[str, Any] | None = None,
+    static: str | os.PathLike[str] | Trial | None = None,
+    static_frames: str | Sequence[int] | None = None,
+    landmarks: Mapping[str, MarkerSelection] | None = None,
+    joints: Mapping[str, str | Sequence[str]] | None = None,
+    pose_method: str = "combined",
+    export: Sequence[str] = (),
     threads: int | None = None,
     parse_timeout: float = 60.0,
 ) -> Result:
@@ -438,16 +600,30 @@ def analyse(
     ----------
     source : a .c3d or .csv file, or a :class:`~tcpe_cli.trial.Trial` (points in mm).
     axis : the rotation axis: two markers (``"markers1-2"``, ``["A", "B"]``, ``[0, 1]``), a lab
-        axis ``"x"``, ``"y"``, ``"z"``, or a vector (``"0,1,0"``, ``[0.0, 1.0, 0.0]``).
+        axis ``"x"``, ``"y"``, ``"z"``, or a vector (``"0,1,0"``, ``[0.0, 1.0, 0.0]``); None
+        is ``"markers1-2"``, or ``"y"`` with segments.
     reference : the rigid reference markers (``--reference``), or None to run without ground
         truth. Left out, it is markers 1-4, used only where they are rigid (else SelectionError);
         a reference passed, even ``"markers1-4"``, is the caller's choice: where it is not rigid
-        it is used, with a TcpeWarning. As on the command line.
+        it is used, with a TcpeWarning. As on the command line. With segments, each segment's
+        own is in ``segments``.
     cluster : the cluster markers; None means every marker not in the reference.
     ref_frame : the file's frame number of the reference configuration; None means the first
         frame in which every selected marker is visible.
     threshold, min_group : the filter's settings (sec. 2.3 of the paper).
     deformable_strain : a frame is deformable where ||E||_HD exceeds this.
+    segments : ``--segment``: name -> its cluster's markers, or a dict of ``markers``,
+        ``landmarks`` and ``reference`` (its rigid truth markers), as ``--segments FILE.toml``
+        holds them: ``{"thigh": ["LF01", "LF02", "LF03", "LF04", "LF05"], ...}``.
+    static : ``--static``: a static trial (a file or a Trial) whose mean posture is each
+        segment's reference configuration; ``static_frames``: its frames to average, ``"A:B"``
+        or ``(A, B)`` (file frame numbers, both included).
+    landmarks : ``--landmark``: segment -> points rigidly attached to its bone (``"cluster"``
+        without segments), measured in the static (or the reference frame).
+    joints : ``--joint``: name -> ``"PROXIMAL:DISTAL[:SEQUENCE]"`` or ``(proximal, distal[,
+        sequence])``.
+    pose_method : ``--pose-method``: the estimate that reconstructs landmarks and markers.
+    export : ``--export``: 'c3d', 'trc', written by :meth:`Result.save`.
     threads : the engine's threads; None means one per core.
     parse_timeout : float, s, how long the C3D parser may take.
 
@@ -480,31 +656,58 @@ def analyse(
     'pendulum_trial1'
     >>> tcpe_cli.analyse(path, reference=None).report.kind.value
     'angles'
+
+    A segment with a landmark, reconstructed in every frame by the combined group's pose:
+
+    >>> result = tcpe_cli.analyse(path, segments={"rod": "markers5-11"},
+    ...                           landmarks={"rod": "AXIS1"})
+    >>> markers = result.markers
+    >>> sorted(set(markers["kind"])), len(markers) == 8 * len(result.frames)
+    (['landmark', 'marker'], True)
     """
+    from .run import RunOptions, poses_asked, trial_metadata, trial_products
+
     if isinstance(source, Trial):
         trial, path = source, None
     else:
         path = Path(source)
         trial = read_trial(path, parse_timeout=parse_timeout)
-    settings = _settings(trial.labels, axis, reference, cluster, ref_frame, threshold, min_group,
-                         deformable_strain)  # fmt: skip
-    analysis = prepare(trial, settings)
-    metadata = analysis.metadata(source_sha256=sha256_of(path) if path is not None else None)
-    tr = analysis.run(keep_tcpes=True, threads=threads)
+    static_path = None
+    if static is not None and not isinstance(static, Trial):
+        static_path = Path(static)
+        static = read_trial(static_path, parse_timeout=parse_timeout)
+    settings = _settings(
+        trial.labels, axis, reference, cluster, ref_frame, threshold, min_group,
+        deformable_strain, segments=segments, landmarks=landmarks, joints=joints,
+        pose_method=pose_method, static_frames=static_frames,
+        landmark_labels=static.labels if static is not None else None,
+    )  # fmt: skip
+    options = RunOptions(parse_timeout=parse_timeout, threads=threads, static=static_path,
+                         export=tuple(export))  # fmt: skip
+    analyses = prepare_segments(trial, settings, static=static)
+    poses = poses_asked(settings, static=static is not None, export=bool(options.export))
+    metadata = trial_metadata(analyses, static=static, poses=poses,
+                              source_sha256=sha256_of(path) if path is not None else None,
+                              source_name=None)  # fmt: skip
+    results = [a.run(keep_tcpes=True, threads=threads) for a in analyses]
     name = path.stem if path is not None else (trial.source.stem if trial.source else "trial")
-    errors = trial_errors(tr, name)
-    report = table1([errors], name, warnings=errors.warnings)
+    products = trial_products(results, metadata, name, poses=poses)
+    report = trial_report(products.errors, name, warnings=products.errors.warnings)
     where = f"{path}: " if path is not None else ""
     read = len(trial.warnings)
-    for w in tr.warnings[read:]:  # the reader's were warned as it read
+    for w in products.errors.warnings[read:]:  # the reader's were warned as it read
         warnings.warn(f"{where}{w}", TcpeWarning, stacklevel=2)
-    return Result(tr, metadata, report, name, path, parse_timeout, threads)
+    for seg in products.errors.segments or []:
+        for w in seg.warnings:
+            warnings.warn(f"{where}segment {seg.segment}: {w}", TcpeWarning, stacklevel=2)
+    saveable = path if static is None or static_path is not None else None  # files to redo
+    return Result(products, report, name, saveable, options)
 
 
 def _trial_report(errors: TrialErrors, stem: str) -> Report:
-    """A trial's own Table 1 (its ``<stem>.tcpe-report.json``), as :func:`~tcpe_cli.run.
+    """A trial's own report (its ``<stem>.tcpe-report.json``), as :func:`~tcpe_cli.run.
     process_file` makes it."""
-    return table1([errors], stem, warnings=errors.warnings)
+    return trial_report(errors, stem, warnings=errors.warnings)
 
 
 class FailedTrial(NamedTuple):
@@ -653,13 +856,20 @@ def batch(
     jobs: int | None = None,
     scheduler: str | None = None,
     out: str | os.PathLike[str] | None = None,
-    axis: MarkerSelection = "markers1-2",
+    axis: MarkerSelection | None = None,
     reference: MarkerSelection | None = _DEFAULT_REFERENCE,
     cluster: MarkerSelection | None = None,
     ref_frame: int | None = None,
     threshold: float = 0.1,
     min_group: int = 3,
     deformable_strain: float = 0.1,
+    segments: Mapping[str, Any] | None = None,
+    static: str | os.PathLike[str] | None = None,
+    static_frames: str | Sequence[int] | None = None,
+    landmarks: Mapping[str, MarkerSelection] | None = None,
+    joints: Mapping[str, str | Sequence[str]] | None = None,
+    pose_method: str = "combined",
+    export: Sequence[str] = (),
     plots: bool = False,
     triangles: bool = False,
     parse_timeout: float = 60.0,
@@ -679,8 +889,9 @@ def batch(
         trials on its workers instead (needs ``tcpe-cli[dask]``).
     out : the output folder, mirroring each trial's folder below the path it was found under;
         None writes beside each trial and the pooled report in the current folder.
-    axis, reference, cluster, ref_frame, threshold, min_group, deformable_strain : as in
-        :func:`analyse`, the same for every trial. A list of 0-based indices or labels is
+    axis, reference, cluster, ref_frame, threshold, min_group, deformable_strain, segments,
+    static, static_frames, landmarks, joints, pose_method, export : as in :func:`analyse`, the
+        same for every trial (``static`` a file). A list of 0-based indices or labels is
         turned into the command line's text once for all trials (their markers may differ),
         so a label holding ',' is given by its index.
     plots : write each trial's figures and HTML page, and the pooled HTML page.
@@ -740,8 +951,11 @@ def batch(
     if isinstance(paths, str | os.PathLike):
         paths = [paths]
     settings = _settings(None, axis, reference, cluster, ref_frame, threshold, min_group,
-                         deformable_strain)  # fmt: skip
-    options = RunOptions(plots, parse_timeout, threads, triangles)
+                         deformable_strain, segments=segments, landmarks=landmarks,
+                         joints=joints, pose_method=pose_method,
+                         static_frames=static_frames)  # fmt: skip
+    options = RunOptions(plots, parse_timeout, threads, triangles,
+                         None if static is None else Path(static), tuple(export))  # fmt: skip
     try:
         run = run_batch(list(paths), settings, out=out, jobs=jobs, options=options,
                         scheduler=scheduler)  # fmt: skip
@@ -754,6 +968,10 @@ def batch(
         for k, w in enumerate(errors.warnings if errors is not None else []):
             category = InputFileWarning if k < errors.reader_warnings else TcpeWarning
             warnings.warn(f"{item.path}: {w}", category, stacklevel=2)
+        for seg in errors.segments or [] if errors is not None else []:
+            for w in seg.warnings:
+                warnings.warn(f"{item.path}: segment {seg.segment}: {w}", TcpeWarning,
+                              stacklevel=2)  # fmt: skip
     if result.failed:
         first = result.failed[0]
         error = first.error if str(first.path) in first.error else f"{first.path}: {first.error}"

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .engine import METHODS
+from .errors import SettingsError
 from .pipeline import Joint, TrialResult
 from .segments import (
     artefact_distance,
@@ -228,11 +229,25 @@ def _subject_prefix(labels: Sequence[str]) -> str:
 
 
 def export_points(trial, points: Sequence[SegmentPoints]) -> ExportedPoints:
-    """The reconstructed markers and the landmarks of an STA-compensated export."""
-    replaced, landmarks = {}, []
+    """The reconstructed markers and the landmarks of an STA-compensated export.
+
+    Raises
+    ------
+    SettingsError : a marker in the clusters of two segments: its exported trajectory would be
+        one of its two reconstructions, chosen silently.
+    """
+    replaced, landmarks, owner = {}, [], {}
     for p in points:
         for k, label in enumerate(p.labels):
             if p.kinds[k] == "marker":
+                if label in owner:
+                    raise SettingsError(
+                        f"--export: {label} is a marker of segments {owner[label]} and "
+                        f"{p.segment}, whose reconstructions of it differ; an exported "
+                        "trajectory has one: give each marker to one segment's cluster (and "
+                        "make it a --landmark of the other)"
+                    )
+                owner[label] = p.segment
                 replaced[label] = p.reconstructed[:, k]
             else:
                 landmarks.append((label.rsplit(":", 1)[-1], p.segment, p.reconstructed[:, k]))

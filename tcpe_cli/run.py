@@ -38,8 +38,8 @@ if TYPE_CHECKING:
     from .bodies import JointResult, SegmentPoints
     from .output.figure_data import FigureData
 
-__all__ = ["EXPORTS", "RunOptions", "RunProgress", "TrialProducts", "process_file",
-           "trial_products"]
+__all__ = ["EXPORTS", "RunOptions", "RunProgress", "TrialProducts", "poses_asked",
+           "process_file", "trial_metadata", "trial_products"]
 
 #: The formats --export writes.
 EXPORTS = ("c3d", "trc")
@@ -155,8 +155,9 @@ def process_file(
     if options.static is not None:
         static = read_trial(options.static, parse_timeout=options.parse_timeout)
     analyses = prepare_segments(trial, settings, static=static)
-    metadata = _metadata(analyses, settings, options, source_sha256=sha256_of(path),
-                         source_name=source_name)  # fmt: skip
+    poses = poses_asked(settings, static=static is not None, export=bool(options.export))
+    metadata = trial_metadata(analyses, static=static, poses=poses, source_sha256=sha256_of(path),
+                              source_name=source_name)  # fmt: skip
     done = None
     try:
         with output_set(out) as outputs:
@@ -170,12 +171,13 @@ def process_file(
     return done
 
 
-def _metadata(analyses: tuple[Analysis, ...], settings: Settings, options: RunOptions, *,
-              source_sha256: str, source_name: str | None) -> dict:  # fmt: skip
+def trial_metadata(analyses: tuple[Analysis, ...], *, static: Trial | None, poses: bool,
+                   source_sha256: str | None, source_name: str | None) -> dict:  # fmt: skip
     """The settings and selections the outputs record: one segment's as before segments
-    existed; several under 'segments'; the static, landmarks, pose method and joints where
-    there are some."""
+    existed; several under 'segments'; the static (its file's name and checksum), the pose
+    method and the joints where there are some."""
     first = analyses[0]
+    settings = first.settings
     metadata = first.metadata(source_sha256=source_sha256, source_name=source_name)
     if settings.segments:
         for key in first.selection.describe(first.trial):
@@ -184,11 +186,15 @@ def _metadata(analyses: tuple[Analysis, ...], settings: Settings, options: RunOp
         metadata["segments"] = {a.selection.segment: a.selection.describe(a.trial)
                                 for a in analyses}  # fmt: skip
         metadata["tcpe_cli_version"] = version
-    if options.static is not None:
-        metadata["static"] = {"source": Path(options.static).name,
-                              "source_sha256": sha256_of(options.static),
-                              "frames": settings.static_frames}  # fmt: skip
-    if _poses_asked(settings, options):
+    if static is not None:
+        source = Path(static.source) if static.source is not None else None
+        metadata["static"] = {
+            "source": source.name if source is not None else None,
+            "source_sha256": sha256_of(source) if source is not None and source.is_file()
+            else None,
+            "frames": settings.static_frames,
+        }  # fmt: skip
+    if poses:
         metadata["pose_method"] = settings.pose_method
     if settings.joints:
         metadata["joints"] = {j.name: {"proximal": j.proximal, "distal": j.distal,
@@ -219,12 +225,12 @@ def _c3d_parameters(metadata: dict) -> dict:
     return params
 
 
-def _poses_asked(settings: Settings, options: RunOptions) -> bool:
+def poses_asked(settings: Settings, *, static: bool, export: bool) -> bool:
     """Whether a run is about segments' poses, not only their rotations: it then writes the
     markers table (and the joints', with joints) and its report says how far each marker is
-    from its reconstruction."""
-    return bool(settings.segments or settings.landmarks or settings.joints
-                or options.static is not None or options.export)  # fmt: skip
+    from its reconstruction. So are runs with segments, landmarks, joints, a static trial or an
+    export."""
+    return bool(settings.segments or settings.landmarks or settings.joints or static or export)
 
 
 @dataclass
@@ -237,7 +243,7 @@ class TrialProducts:
     results : each segment's TrialResult, in the settings' order (one without segments).
     errors : the TrialErrors of a pooled report (with segments, each segment's inside).
     points : each segment's markers and landmarks reconstructed by the pose method, where
-        poses were asked for (:func:`_poses_asked`); None otherwise.
+        poses were asked for (:func:`poses_asked`); None otherwise.
     joints : the joints' rotations and angles.
     metadata : the settings and selections the tables record.
     """
@@ -282,7 +288,7 @@ def trial_products(results: list[TrialResult], metadata: dict, stem: str, *,
     results : each segment's TrialResult.
     metadata : the tables' metadata (:func:`_metadata`).
     stem : the trial's name in its report.
-    poses : reconstruct the markers and landmarks (and the joints): :func:`_poses_asked`.
+    poses : reconstruct the markers and landmarks (and the joints): :func:`poses_asked`.
     """
     trial, settings = results[0].trial, results[0].settings
     errors = [trial_errors(tr, stem) for tr in results]
@@ -361,7 +367,8 @@ def _write_set(
                                    len(analyses))  # fmt: skip
         results.append(tr)
         summaries.append(summary)
-    products = trial_products(results, metadata, stem, poses=_poses_asked(settings, options))
+    poses = poses_asked(settings, static=options.static is not None, export=bool(options.export))
+    products = trial_products(results, metadata, stem, poses=poses)
     written = _write_products(products, staged, final, options)
     written += [final.report_md, final.report_json]
     written += [final.triangles] if options.triangles else []

@@ -177,7 +177,11 @@ def write_frames(tr: TrialResult, path: str | Path, metadata: dict) -> None:
 
 
 def _repeat_strings(texts: Sequence[str], index: np.ndarray) -> pa.DictionaryArray:
-    return pa.DictionaryArray.from_arrays(_arrow(index.astype(np.int32)), _arrow_strings(texts))
+    """``texts[index]`` as a dictionary array; a text given twice (a landmark of two segments)
+    is one entry of the dictionary."""
+    unique = list(dict.fromkeys(texts))
+    codes = np.array([unique.index(t) for t in texts], dtype=np.int32)[np.asarray(index)]
+    return pa.DictionaryArray.from_arrays(_arrow(codes), _arrow_strings(unique))
 
 
 def markers_table(points: Sequence[SegmentPoints], frames: np.ndarray, times: np.ndarray,
