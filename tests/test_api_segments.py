@@ -19,11 +19,11 @@ MOTION = DATA / "FunctionalLHip_first120.c3d"
 STATIC = DATA / "FunctionalStatic_first10.c3d"
 THIGH = ["LF01", "LF02", "LF03", "LF04", "LF05"]
 SHANK = ["LT01", "LT02", "LT03", "LT04", "LT05"]
-OPTIONS = dict(
-    segments={"thigh": THIGH, "shank": {"markers": SHANK, "landmarks": ["LANK"]}},
-    static=STATIC, landmarks={"thigh": "LKNE", "shank": ["LKNE"]},
-    joints={"knee": "thigh:shank"}, export=("trc",),
-)  # fmt: skip
+OPTIONS = {
+    "segments": {"thigh": THIGH, "shank": {"markers": SHANK, "landmarks": ["LANK"]}},
+    "static": STATIC, "landmarks": {"thigh": "LKNE", "shank": ["LKNE"]},
+    "joints": {"knee": "thigh:shank"}, "export": ("trc",),
+}  # fmt: skip
 COMMAND = [
     "run", str(MOTION), "--static", str(STATIC),
     "--segment", "thigh=" + ",".join(THIGH), "--segment", "shank=" + ",".join(SHANK),
