@@ -322,6 +322,11 @@ def run_batch(
         from .files import check_output_folder
 
         check_output_folder(out_path)
+    options = options or RunOptions()
+    if options.static is not None:  # a static that cannot be read is one error, not one a trial
+        from .io import read_trial
+
+        read_trial(options.static, parse_timeout=options.parse_timeout)
     items = _plan(trials, out_path)
     report_dir = out_path if out_path is not None else Path.cwd()
     result = BatchRun(items, report_path=report_dir / "tcpe-report.md")
@@ -332,10 +337,10 @@ def run_batch(
             if item.note is not None and notify is not None:
                 notify(item.note)
         try:
-            _process(items, settings, options or RunOptions(), jobs, progress, scheduler, notify)
+            _process(items, settings, options, jobs, progress, scheduler, notify)
         except _Stopped as stop:
             result.interrupted = stop.signum
-        _write_pooled(result, settings, options or RunOptions(), report_dir)
+        _write_pooled(result, settings, options, report_dir)
     if result.interrupted is not None:
         raise BatchInterrupted(result, result.interrupted)
     return result

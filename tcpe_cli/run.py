@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from contextlib import ExitStack
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
@@ -153,7 +154,7 @@ def process_file(
     trial = read_trial(path, parse_timeout=options.parse_timeout)
     static = None
     if options.static is not None:
-        static = read_trial(options.static, parse_timeout=options.parse_timeout)
+        static = _read_static(options.static, options.parse_timeout)
     analyses = prepare_segments(trial, settings, static=static)
     poses = poses_asked(settings, static=static is not None, export=bool(options.export))
     metadata = trial_metadata(analyses, static=static, poses=poses, source_sha256=sha256_of(path),
@@ -169,6 +170,21 @@ def process_file(
             interrupt.completed = done
         raise
     return done
+
+
+def _read_static(path: Path, parse_timeout: float) -> Trial:
+    """The static trial, read once for the trials of a batch a process runs (again where the
+    file changed)."""
+    try:
+        stat = Path(path).stat()
+    except OSError:  # the reader says what is wrong with it
+        return read_trial(path, parse_timeout=parse_timeout)
+    return _read_static_once(str(path), stat.st_mtime_ns, stat.st_size, parse_timeout)
+
+
+@lru_cache(maxsize=2)
+def _read_static_once(path: str, mtime_ns: int, size: int, parse_timeout: float) -> Trial:
+    return read_trial(Path(path), parse_timeout=parse_timeout)
 
 
 def trial_metadata(analyses: tuple[Analysis, ...], *, static: Trial | None, poses: bool,

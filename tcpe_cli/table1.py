@@ -461,9 +461,62 @@ def pooled_report(te: list[TrialErrors], failures: list[tuple[str, str]] | None 
         names = [seg.segment for seg in te[0].segments]
         segments = {name: pooled_report([s for t in te for s in t.segments if s.segment == name])
                     for name in names}  # fmt: skip
-        report = _segments_report("pooled", sum(t.frames for t in te), segments, None)
+        joints = [t.joints for t in te if t.joints]
+        report = _segments_report("pooled", sum(t.frames for t in te), segments, None,
+                                  _pooled_joints(joints) if joints else None)  # fmt: skip
     else:
         report = table1(te, "pooled")
+        poses = [t.poses for t in te if t.poses is not None]
+        report.poses = _pooled_poses(poses) if poses else None
     report.trials = [trial_report(t) for t in te]
     report.failures = [{"file": f, "error": msg} for f, msg in (failures or [])]
     return report
+
+
+def _pool_rms(rows: list[dict], rms: str, largest: str, frames: str = "frames") -> dict:
+    """RMS and largest values pooled over trials: sqrt(sum n rms^2 / sum n), the largest."""
+    n = np.array([r[frames] for r in rows], dtype=float)
+    values = np.array([r[rms] for r in rows], dtype=float)
+    ok = (n > 0) & np.isfinite(values)
+    total = n[ok].sum()
+    return {
+        rms: float(np.sqrt((n[ok] * values[ok] ** 2).sum() / total)) if total else float("nan"),
+        largest: _nanmax(np.array([r[largest] for r in rows], dtype=float)),
+    }
+
+
+def _pooled_poses(poses: list[dict]) -> dict:
+    """A segment's poses pooled over trials (each point's and each method's frames)."""
+    out: dict = {"pose_method": poses[0]["pose_method"], "points": {}}
+    for label in dict.fromkeys(label for p in poses for label in p["points"]):
+        rows = [p["points"][label] for p in poses if label in p["points"]]
+        out["points"][label] = {"kind": rows[0]["kind"], "frames": sum(r["frames"] for r in rows),
+                                **_pool_rms(rows, "rms_mm", "max_mm")}  # fmt: skip
+    with_truth = [p["errors_3d"] for p in poses if "errors_3d" in p]
+    if with_truth:
+        out["errors_3d"] = {}
+        for m in with_truth[0]:
+            rows = [e[m] for e in with_truth]
+            row = {"frames": sum(r["frames"] for r in rows)}
+            for kind, unit in (("angle", "deg"), ("translation", "mm"), ("centroid", "mm")):
+                row.update(_pool_rms(rows, f"{kind}_rms_{unit}", f"{kind}_max_{unit}"))
+            out["errors_3d"][m] = row
+    return out
+
+
+def _pooled_joints(joints: list[dict]) -> dict:
+    """The joints' angle ranges pooled over trials: the least minimum, the largest maximum."""
+    out = {}
+    for name, first in joints[0].items():
+        methods = {}
+        for m in first["methods"]:
+            rows = [j[name]["methods"][m] for j in joints if m in j[name]["methods"]]
+            row = {"frames": sum(r["frames"] for r in rows)}
+            for k in (1, 2, 3):
+                row[f"angle_{k}_min"] = _nanmin(np.array([r[f"angle_{k}_min"] for r in rows]))
+                row[f"angle_{k}_max"] = _nanmax(np.array([r[f"angle_{k}_max"] for r in rows]))
+            row["frames_near_gimbal_lock"] = sum(r["frames_near_gimbal_lock"] for r in rows)
+            methods[m] = row
+        out[name] = {**{k: first[k] for k in ("proximal", "distal", "sequence")},
+                     "methods": methods}  # fmt: skip
+    return out

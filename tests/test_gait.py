@@ -753,6 +753,19 @@ def test_batch_with_a_segments_file_pools_each_segment(gait, tmp_path):
         section = pooled["segments"][segment]
         assert section["frames"] == 2 * n_frames, segment
         assert [t["trial"] for t in section["trials"]] == ["walk1", "walk2"]
+        # the two copies are the same trial: pooled artefacts equal each trial's own
+        own = json.loads((out / "walk1.tcpe-report.json").read_text())["segments"][segment]
+        for label, row in own["poses"]["points"].items():
+            pooled_row = section["poses"]["points"][label]
+            assert pooled_row["frames"] == 2 * row["frames"], label
+            assert pooled_row["rms_mm"] == pytest.approx(row["rms_mm"], rel=1e-12), label
+            assert pooled_row["max_mm"] == row["max_mm"], label
+    knee = json.loads((out / "walk1.tcpe-report.json").read_text())["joints"]["knee"]
+    pooled_knee = pooled["joints"]["knee"]
+    assert pooled_knee["sequence"] == knee["sequence"]
+    for m, row in knee["methods"].items():
+        assert pooled_knee["methods"][m]["angle_1_max"] == row["angle_1_max"], m
+        assert pooled_knee["methods"][m]["frames"] == 2 * row["frames"], m
     # the file's segments, landmarks and joint are the command line's: the same tables
     for name in ("walk1", "walk2"):
         for suffix, columns in (("tcpe-markers", ["segment", "point", "frame"]),
