@@ -234,16 +234,31 @@ def joints_markdown(joints: dict) -> list[str]:
     return out
 
 
-def _segments_markdown(report: Report) -> str:
-    """A report of several segments: each segment's report under its heading, the joints."""
+def _head_markdown(report: Report) -> list[str]:
+    """A report's title, whether it is partial, and a pooled report's settings."""
     out = [f"# TCPE report: {report.trial}", ""]
-    if report.interrupted is not None:
+    if report.interrupted is not None:  # a batch stopped early
         out += [(f"**Partial report**: the batch was interrupted ({report.interrupted}); "
                  f"{len(report.unfinished or [])} trials were not processed: "
                  f"{', '.join(report.unfinished or [])}."), ""]  # fmt: skip
     if report.settings is not None:
         out += ["Settings: " + "; ".join(f"{k} = {json.dumps(v)}"
                                          for k, v in report.settings.items()), ""]  # fmt: skip
+    return out
+
+
+def _failures_markdown(report: Report) -> list[str]:
+    """A pooled report's files that failed."""
+    if not report.failures:
+        return []
+    return ["## Files that failed", "",
+            *(f"- {f['error']}" if str(f["file"]) in f["error"] else f"- {f['file']}: {f['error']}"
+              for f in report.failures), ""]  # fmt: skip
+
+
+def _segments_markdown(report: Report) -> str:
+    """A report of several segments: each segment's report under its heading, the joints."""
+    out = _head_markdown(report)
     out += [f"{report.frames} frames; segments: {', '.join(report.segments or {})}.", ""]
     for name, segment in (report.segments or {}).items():
         body = report_markdown(segment).split("\n")[2:]  # without its title
@@ -253,11 +268,7 @@ def _segments_markdown(report: Report) -> str:
         out += joints_markdown(report.joints)
     if report.warnings:
         out += ["## Notes", ""] + [f"- {w}" for w in report.warnings] + [""]
-    if report.failures:
-        out += ["## Files that failed", ""]
-        out += [f"- {f['error']}" if str(f["file"]) in f["error"] else f"- {f['file']}: {f['error']}"
-                for f in report.failures]  # fmt: skip
-        out += [""]
+    out += _failures_markdown(report)
     return "\n".join(out)
 
 
@@ -266,14 +277,7 @@ def report_markdown(report: Report) -> str:
     a report of several segments, each segment's."""
     if report.kind is ReportKind.SEGMENTS:
         return _segments_markdown(report)
-    out = [f"# TCPE report: {report.trial}", ""]
-    if report.interrupted is not None:  # a batch stopped early
-        out += [(f"**Partial report**: the batch was interrupted ({report.interrupted}); "
-                 f"{len(report.unfinished or [])} trials were not processed: "
-                 f"{', '.join(report.unfinished or [])}."), ""]  # fmt: skip
-    if report.settings is not None:
-        out += ["Settings: " + "; ".join(f"{k} = {json.dumps(v)}"
-                                         for k, v in report.settings.items()), ""]  # fmt: skip
+    out = _head_markdown(report)
     if report.kind is ReportKind.ANGLES:
         out += [f"{report.note}.", ""]
     elif report.kind is ReportKind.ERRORS:
@@ -329,11 +333,7 @@ def report_markdown(report: Report) -> str:
                 rm = " | ".join(rmse_cell(t, m) for m in TABLE_METHODS)
                 out.append(f"| {t.path or t.trial} | {t.frames} | {t.frames_compared} | {rm} |")
         out += [""]
-    if report.failures:
-        out += ["## Files that failed", ""]
-        out += [f"- {f['error']}" if str(f["file"]) in f["error"] else f"- {f['file']}: {f['error']}"
-                for f in report.failures]  # fmt: skip
-        out += [""]
+    out += _failures_markdown(report)
     return "\n".join(out)
 
 
