@@ -40,6 +40,7 @@ def imported(code: str) -> set[str]:
 @pytest.fixture
 def in_sample_folder(tmp_path, monkeypatch):
     (tmp_path / "sample_data").symlink_to(ROOT / "sample_data", target_is_directory=True)
+    (tmp_path / "examples").symlink_to(ROOT / "examples", target_is_directory=True)
     monkeypatch.chdir(tmp_path)
     return tmp_path
 
