@@ -85,7 +85,7 @@ def _encoding(schema: pa.Schema) -> dict:
     options): the columns that repeat dictionary-encoded (:func:`_dictionary_columns`), the
     float ones byte-stream split (each value's bytes regrouped by position, so that the
     slowly varying exponent and leading mantissa bytes of a trajectory compress together), and
-    every page zstd-compressed. Measured on a 5-minute 120 Hz trial's per-frame table (86
+    every page zstd-compressed. Measured on a 5-minute 120 Hz trial's per-frame table (68
     columns): 18.0 MB with snappy alone, 16.8 MB with zstd, 14.9 MB with both; the values are
     the same bits. Readers need Parquet's BYTE_STREAM_SPLIT encoding (format 2.8): pyarrow,
     pandas, polars, DuckDB and Spark read it."""
