@@ -24,9 +24,10 @@ def relative_rotation_norms(
     dphi_I/J = 2 arccos|q_I . q_J|, and a frame's dot products are one small matrix product.
     The work is done in blocks of frames and of rows I (a loop over blocks, not over frames or
     TCPEs): each block is the dot products of rows [a, b) with the TCPEs J >= a, about
-    ``block_elements`` entries, so that it stays in cache. A pair with both TCPEs in the block
-    adds to both row sums; a pair (I, J >= b) is computed once and added to the sums of I and of
-    J (dphi is symmetric). A cluster of up to 64 TCPEs is one block of rows.
+    ``block_elements`` entries, so that it stays in cache. dphi is symmetric, so the arccos,
+    most of the work, is taken once a pair, for J > I: a pair with both TCPEs in the block is
+    mirrored into the other's row, and a pair (I, J >= b) is added to the sums of I and of J.
+    A cluster of up to 64 TCPEs is one block of rows.
 
     References
     ----------
@@ -61,9 +62,12 @@ def relative_rotation_norms(
             c = Q[g, a:b] @ np.swapaxes(Q[g, a:], -1, -2)  # q_I . q_J, I in [a, b), J >= a
             np.abs(c, out=c)
             np.minimum(c, 1.0, out=c)
-            diagonal = np.arange(b - a)
-            c[:, diagonal, diagonal] = 1.0  # dphi_I/I = 0 exactly
-            half = np.arccos(c, out=c)  # dphi / 2, eq. 15
+            # dphi / 2 (eq. 15) of the pairs J > I; 0 on the diagonal (dphi_I/I = 0 exactly)
+            # and, until mirrored, below it
+            above = np.triu(np.ones((b - a, n_tcpes - a), dtype=bool), 1)
+            half = np.arccos(c, out=np.zeros_like(c), where=above)
+            square = half[:, :, : b - a]
+            square += np.swapaxes(square, -1, -2)  # dphi_J/I = dphi_I/J
             if partial:
                 half *= ok[g, a:b, None] & ok[g, None, a:]
             sums[g, a:b] += half.sum(-1)
