@@ -595,12 +595,15 @@ def _mean_log_of_relative(avg: np.ndarray, q: np.ndarray, weights: np.ndarray) -
     c_n >= 0).
     Because v_n = p_w q_n,vec - q_n,w p_vec - p_vec x q_n,vec is linear in q_n, the weighted sum
     of the logs is that same map applied to u = sum_n weights_n f_n q_n; per member only the
-    scalar c_n = p . q_n is needed, and |v_n| = sqrt(1 - c_n^2).
+    scalar c_n = p . q_n is needed, and |v_n| = sqrt(1 - c_n^2). The arccos, the costliest
+    step, is taken for the members only (weight above 0): the others' f_n is weighted 0
+    whatever it is.
     """
     c = np.einsum("cna,ca->na", q, avg)  # avg . q_n
     abs_c = np.minimum(np.abs(c), 1.0)
     sin_half = np.sqrt((1.0 - abs_c) * (1.0 + abs_c))
-    f = np.arccos(abs_c)  # = atan2(|v|, |c|), half the angle of R_avg^T R_n
+    # = atan2(|v|, |c|), half the angle of R_avg^T R_n; 0 for the non-members
+    f = np.arccos(abs_c, out=np.zeros_like(abs_c), where=weights > 0)
     # arccos(x) / sqrt(1 - x^2) -> 1 as x -> 1; a member that equals the mean to rounding
     # (|c| = 1, so 0 / 0) takes that limit: adding the tiny number to both sides changes
     # nothing else, since it is far below the last digit of any other value
