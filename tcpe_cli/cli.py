@@ -188,15 +188,19 @@ def run(
     threads: ThreadsOpt = None,
 ) -> None:
     """Analyse one trial; write its Parquet table and report; print its Table 1."""
-    from .run import RunOptions, process_file
+    from .io import start_reading
 
-    with _about(file):
+    # a C3D file is parsed in a child process: started first, it runs while the rest loads
+    with start_reading(file, parse_timeout=parse_timeout) as reading, _about(file):
+        from .run import RunOptions, process_file
+
         settings = _settings(ctx, axis, reference, cluster, ref_frame, threshold, min_group,
                              deformable_strain)  # fmt: skip
         options = RunOptions(plots, parse_timeout, threads, triangles)
         _note_threads(threads)
         with _RunProgress(file, threads) as progress:
-            _, report = process_file(file, out, settings, options, progress=progress)
+            _, report = process_file(file, out, settings, options, progress=progress,
+                                     reading=reading)  # fmt: skip
     for w in report.warnings or []:
         typer.echo(f"tcpe: warning: {file}: {w}", err=True)
     _print_report(report)

@@ -16,7 +16,7 @@ from typing import Protocol
 from .engine import ClusterResult
 from .errors import SettingsError
 from .files import OutputSet, output_set, sha256_of
-from .io import read_trial
+from .io import TrialReading, read_trial
 from .output.parquet import TriangleTableWriter, write_frames
 from .output.paths import output_paths
 from .output.report import write_report
@@ -87,6 +87,7 @@ def process_file(
     stem: str | None = None,
     progress: RunProgress | None = None,
     source_name: str | None = None,
+    reading: TrialReading | None = None,
 ) -> tuple[TrialErrors, Report]:
     """Read one trial, analyse it, write its outputs; return its errors and its report.
 
@@ -100,6 +101,8 @@ def process_file(
         file's stem (``trial1`` for ``trial1.c3d``).
     progress : told when the analysis starts and after each block of frames.
     source_name : the trial's name in the outputs' metadata; None is its file name.
+    reading : the reading of ``path`` the caller has started (:func:`~tcpe_cli.io.start_reading`,
+        so that a C3D file is parsed while the caller loads this module); None reads it here.
 
     Returns
     -------
@@ -118,7 +121,10 @@ def process_file(
     path = Path(path)
     stem = stem if stem is not None else path.stem
     out = Path(out_dir) if out_dir is not None else path.parent
-    trial = read_trial(path, parse_timeout=options.parse_timeout)
+    if reading is None:
+        trial = read_trial(path, parse_timeout=options.parse_timeout)
+    else:
+        trial = reading.trial()
     analysis = prepare(trial, settings)
     metadata = analysis.metadata(source_sha256=sha256_of(path), source_name=source_name)
     done = None

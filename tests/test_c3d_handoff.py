@@ -21,10 +21,16 @@ import numpy as np
 import pytest
 
 from tcpe_cli.errors import InputFileError, ParseFailedError
-from tcpe_cli.io import InputFileWarning, _c3d_worker, read_c3d
+from tcpe_cli.io import (
+    InputFileWarning,
+    _c3d_worker,
+    read_c3d,
+    read_trial,
+    start_reading,
+    write_vicon_csv,
+)
 from tcpe_cli.io import c3d as c3d_module
-from tcpe_cli.io.c3d import write_c3d_arrays
-from tcpe_cli.io.c3d_header import read_c3d_layout
+from tcpe_cli.io.c3d import C3DReading, write_c3d_arrays
 
 DATA = Path(__file__).parent / "data"
 posix_only = pytest.mark.skipif(sys.platform == "win32", reason="needs POSIX signals")
@@ -159,8 +165,8 @@ def test_arrays_of_a_file_with_analogs_are_exactly_those_of_ezc3d(tmp_path):
 
 
 def check_arrays_against_ezc3d(path: Path) -> None:
-    layout = read_c3d_layout(path)
-    raw = c3d_module._parse_in_child(path, layout, 60.0)
+    with c3d_module.C3DReading(path) as reading:
+        raw = reading.raw()
     c3d = ezc3d.c3d(str(path))  # the full wrapper: analogs, camera masks and all
     points = np.asarray(c3d["data"]["points"][:3], dtype=np.float32)
     expected = np.ascontiguousarray(points.transpose(2, 1, 0), dtype=np.float64)
@@ -265,6 +271,74 @@ def test_interrupted_parent_stops_the_child_and_leaves_no_temporary_file(
     assert left_behind(scratch) == []
     with pytest.raises(ProcessLookupError):  # killed and reaped, not left running
         os.kill(int(pid_file.read_text()), 0)
+
+
+# --- a reading started ahead (tcpe run parses while it loads) ---------------------------------
+
+
+@posix_only
+def test_a_reading_left_unread_stops_its_child_and_leaves_no_temporary_file(
+    scratch, tmp_path, monkeypatch
+):
+    pid_file = tmp_path / "child.pid"
+    fake_worker(
+        tmp_path,
+        monkeypatch,
+        WRITE_SOME
+        + f"""
+    import os, time
+    Path({str(pid_file)!r}).write_text(str(os.getpid()))
+    time.sleep(60)
+    """,
+    )
+    with start_reading(DATA / "pc_real.c3d"):
+        assert left_behind(scratch) != []  # the child's folder, made when the reading starts
+        deadline = time.monotonic() + 20
+        while not pid_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+    assert left_behind(scratch) == []
+    with pytest.raises(ProcessLookupError):  # killed and reaped, not left running
+        os.kill(int(pid_file.read_text()), 0)
+
+
+def test_the_parse_timeout_of_a_reading_counts_from_its_start(scratch, tmp_path, monkeypatch):
+    fake_worker(tmp_path, monkeypatch, "import time; time.sleep(60)\n")
+    with C3DReading(DATA / "pc_real.c3d", parse_timeout=0.5) as reading:
+        time.sleep(0.6)
+        start = time.perf_counter()
+        with pytest.raises(ParseFailedError, match="did not finish within 0.5 s"):
+            reading.trial()
+        assert time.perf_counter() - start < 0.4  # no more waiting: the time is up
+    assert left_behind(scratch) == []
+
+
+def test_a_reading_that_cannot_start_raises_from_trial_as_read_trial_does(scratch, tmp_path):
+    truncated = tmp_path / "truncated.c3d"
+    truncated.write_bytes((DATA / "pc_real.c3d").read_bytes()[:3000])
+    cases = [
+        (tmp_path / "missing.c3d", {}, InputFileError, "no such file"),
+        (truncated, {}, InputFileError, "truncated"),
+        (DATA / "pc_real.c3d", {"parse_timeout": 0}, ValueError, "positive parse_timeout"),
+    ]
+    for path, options, error, message in cases:
+        with start_reading(path, **options) as reading:  # nothing raised, nothing started
+            assert left_behind(scratch) == []
+            with pytest.raises(error, match=message):
+                reading.trial()
+            with pytest.raises(error, match=message):
+                read_trial(path, **options)
+
+
+def test_a_started_reading_gives_the_trial_read_trial_gives(scratch, tmp_path):
+    csv = tmp_path / "trial.csv"
+    write_vicon_csv(read_trial(DATA / "pc_real.c3d"), csv)
+    for path in (DATA / "pc_real.c3d", csv):
+        with start_reading(path) as reading:
+            trial = reading.trial()
+        expected = read_trial(path)
+        assert trial.labels == expected.labels and trial.rate == expected.rate
+        assert trial.points.tobytes() == expected.points.tobytes()
+    assert left_behind(scratch) == []
 
 
 def test_warnings_of_a_read_are_unchanged(scratch, tmp_path):

@@ -212,6 +212,29 @@ def test_sigterm_leaves_no_partial_output(tmp_path):
     assert list(out.iterdir()) == []
 
 
+def test_run_says_what_is_wrong_with_its_options_before_what_is_wrong_with_the_file(
+    trials, tmp_path
+):
+    """tcpe run starts parsing a C3D file before it checks its options (the parse then runs
+    while the rest loads); the options' errors still come first, the file's after them."""
+    truncated = tmp_path / "truncated.c3d"
+    truncated.write_bytes((trials / "short.c3d").read_bytes()[:3000])
+    cases = [
+        (["--parse-timeout", "0"], "--parse-timeout must be more than 0"),
+        (["--threshold", "2"], "--threshold must be between 0 and 1"),
+        (["--threads", "0"], "--threads must be at least 1"),
+        ([], "truncated"),
+    ]
+    for options, message in cases:
+        for file in (truncated, tmp_path / "missing.c3d", trials / "short.c3d"):
+            if not options and file.name == "short.c3d":
+                continue  # nothing wrong
+            result = invoke("run", file, "--out", tmp_path / "out", "--no-plots", *options)
+            expected = "no such file" if not options and file.name == "missing.c3d" else message
+            assert result.exit_code != 0 and expected in result.output, result.output
+    assert not (tmp_path / "out").exists()
+
+
 def test_run_writes_beside_the_file_by_default(trials, tmp_path):
     shutil.copy(trials / "short.csv", tmp_path / "here.csv")
     result = invoke("run", tmp_path / "here.csv", "--no-plots")

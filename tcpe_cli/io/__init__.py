@@ -9,19 +9,22 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Self
 
-from ..errors import InputFileError
+from ..errors import InputFileError, TcpeError
 from ..trial import Trial
 from ._common import InputFileWarning, check_input_file
-from .c3d import read_c3d, write_c3d
+from .c3d import C3DReading, read_c3d, write_c3d
 from .vicon_csv import read_vicon_csv, write_vicon_csv
 
 __all__ = [
     "SUFFIXES",
     "InputFileWarning",
+    "TrialReading",
     "read_c3d",
     "read_trial",
     "read_vicon_csv",
+    "start_reading",
     "write_c3d",
     "write_vicon_csv",
 ]
@@ -77,3 +80,64 @@ def read_trial(path: str | os.PathLike[str], *, parse_timeout: float = 60.0) -> 
     if suffix == ".c3d":
         return read_c3d(path, parse_timeout=parse_timeout)
     return read_vicon_csv(path)
+
+
+class TrialReading:
+    """A trial file being read (:func:`start_reading`): ``trial()`` gives its Trial.
+
+    A C3D file's parse is started when this is made, in the parser's child process
+    (:class:`~tcpe_cli.io.c3d.C3DReading`), and runs while the caller works on; a CSV file is
+    read by ``trial()``. Where the parse cannot be started (a missing file, a bad header, a bad
+    ``parse_timeout``...), nothing is raised here: ``trial()`` then reads the file as
+    :func:`read_trial` does and raises its error, so the caller's own checks, made in between,
+    come first, as they would without the head start.
+
+    Use it as a context manager: leaving it stops a parse still running and removes its files.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, parse_timeout: float = 60.0):
+        self.path = Path(path)
+        self.parse_timeout = parse_timeout
+        self._c3d: C3DReading | None = None
+        if self.path.suffix.lower() == ".c3d":
+            try:
+                self._c3d = C3DReading(self.path, parse_timeout=parse_timeout)
+            except (TcpeError, OSError):
+                pass  # read_trial raises it again, from trial()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Stop a parse still running and remove its files (done on leaving the block)."""
+        if self._c3d is not None:
+            self._c3d.close()
+
+    def trial(self) -> Trial:
+        """The file's Trial (waiting for the parse), or the error :func:`read_trial` raises."""
+        if self._c3d is not None:
+            return self._c3d.trial()
+        return read_trial(self.path, parse_timeout=self.parse_timeout)
+
+
+def start_reading(path: str | os.PathLike[str], *, parse_timeout: float = 60.0) -> TrialReading:
+    """Start reading a trial file; its Trial comes from ``.trial()``, as :func:`read_trial`
+    would give it. See :class:`TrialReading`.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> from tcpe_cli.io import start_reading, write_c3d
+    >>> from tcpe_cli.trial import Trial
+    >>> path = Path(tempfile.mkdtemp()) / "trial.c3d"
+    >>> write_c3d(Trial(("LASI", "RASI"), np.ones((3, 2, 3)), rate=100.0), path)
+    >>> with start_reading(path) as reading:  # ezc3d parses in its child meanwhile
+    ...     reading.trial().labels
+    ('LASI', 'RASI')
+    """
+    return TrialReading(path, parse_timeout=parse_timeout)

@@ -33,6 +33,7 @@ import tempfile
 import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Self
 
 import ezc3d
 import numpy as np
@@ -129,16 +130,107 @@ def read_c3d(path: str | os.PathLike[str], *, parse_timeout: float = 60.0) -> Tr
     >>> trial.labels, trial.first_frame, trial.missing.ravel().tolist()
     (('LASI',), 7, [False, True])
     """
-    if not parse_timeout > 0:
-        raise SettingsError(f"expected a positive parse_timeout in s, found {parse_timeout!r}")
-    path = check_input_file(path)
-    layout = read_c3d_layout(path)
-    if layout.n_points == 0:
-        raise InputFileError("expected 3D points, found none (POINT:USED is 0)", path)
-    if layout.n_frames == 0:
-        raise InputFileError("expected frames, found none (the file declares 0 frames)", path)
-    raw = _parse_in_child(path, layout, parse_timeout)
-    return _trial_from_raw(raw, layout, path)
+    with C3DReading(path, parse_timeout=parse_timeout) as reading:
+        return reading.trial()
+
+
+class C3DReading:
+    """A C3D file being read: made, it checks the file and starts ezc3d's parse in the child
+    process; :meth:`trial` waits for the child and makes the Trial, as :func:`read_c3d` does.
+
+    The caller works on while the child parses (``tcpe run`` imports the engine and the writers
+    meanwhile). Use it as a context manager: leaving it, however it is left, kills and reaps the
+    child if it still runs and removes its folder. ``parse_timeout`` counts from the child's
+    start. The file's errors are raised when it is made, the parse's by :meth:`trial`; both are
+    those of :func:`read_c3d`.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from tcpe_cli.trial import Trial
+    >>> path = Path(tempfile.mkdtemp()) / "trial.c3d"
+    >>> write_c3d(Trial(("LASI",), np.ones((2, 1, 3)), rate=100.0), path)
+    >>> with C3DReading(path) as reading:  # the parse runs from here...
+    ...     reading.trial().n_frames  # ...to here
+    2
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, parse_timeout: float = 60.0):
+        if not parse_timeout > 0:
+            raise SettingsError(f"expected a positive parse_timeout in s, found {parse_timeout!r}")
+        self.path = path = check_input_file(path)
+        self.layout = layout = read_c3d_layout(path)
+        if layout.n_points == 0:
+            raise InputFileError("expected 3D points, found none (POINT:USED is 0)", path)
+        if layout.n_frames == 0:
+            raise InputFileError("expected frames, found none (the file declares 0 frames)", path)
+        self._parse_timeout = parse_timeout
+        self._limit = _MEMORY_BASE + _MEMORY_PER_DATA_BYTE * layout.data_bytes
+        result_bytes = 16 * layout.n_frames * layout.n_points  # float32 x, y, z and residual
+        with contextlib.ExitStack() as stack:  # undone here if the child does not start
+            self._out = stack.enter_context(_child_folder(result_bytes))
+            command = [sys.executable, "-P", os.fspath(_WORKER_SCRIPT), os.fspath(path),
+                       os.fspath(self._out), str(self._limit)]  # fmt: skip
+            try:
+                self._child = stack.enter_context(_started_child(command))
+            except OSError as exc:
+                raise ParseFailedError(
+                    f"could not start the C3D parser process: {exc}", path
+                ) from exc
+            self._started = time.monotonic()
+            self._stack = stack.pop_all()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Stop the child if it still runs and remove its folder (done on leaving the block)."""
+        self._stack.close()
+
+    def trial(self) -> Trial:
+        """Wait for the child; return the file's Trial, or raise naming the file."""
+        return _trial_from_raw(self.raw(), self.layout, self.path)
+
+    def raw(self) -> dict[str, np.ndarray]:
+        """Wait for the child; return its arrays, uninterpreted, or raise naming the file.
+
+        ``points`` comes back already as the Trial holds it: (n_frames, n_points, 3) float64, C
+        order, converted from the child's float32 file while it is mapped; the rest as the child
+        saved them.
+        """
+        path, out, timeout = self.path, self._out, self._parse_timeout
+        elapsed = time.monotonic() - self._started
+        left = None if math.isinf(timeout) else max(0.0, timeout - elapsed)
+        try:
+            _, stderr = self._child.communicate(timeout=left)
+        except subprocess.TimeoutExpired:
+            raise ParseFailedError(
+                f"the C3D parser did not finish within {timeout:g} s", path
+            ) from None
+        code = self._child.returncode
+        if code < 0:
+            raise ParseFailedError(f"the C3D parser crashed ({_signal_name(-code)})", path)
+        if code == _c3d_worker.EXIT_REJECTED:
+            error = out / _c3d_worker.ERROR
+            reason = error.read_text("utf-8").strip() if error.exists() else "no reason given"
+            raise InputFileError(f"ezc3d could not read the file: {reason}", path)
+        if code == _c3d_worker.EXIT_OUT_OF_MEMORY:
+            raise ParseFailedError(
+                f"the C3D parser ran out of memory ({self._limit / 2**30:.1f} GiB allowed for "
+                f"{self.layout.data_bytes} bytes of declared data): the parameter section is "
+                "probably corrupt",
+                path,
+            )
+        if code != _c3d_worker.EXIT_OK:
+            lines = stderr.decode("utf-8", "replace").strip().splitlines()
+            detail = f": {lines[-1]}" if lines else ""
+            raise ParseFailedError(
+                f"the C3D parser process failed (exit code {code}){detail}", path
+            )
+        return _load_result(out)
 
 
 def _scratch_folder(n_bytes: int) -> str | None:
@@ -206,62 +298,12 @@ def _remove_orphans(root: str) -> None:
             os.close(lock)
 
 
-def _parse_in_child(path: Path, layout: C3DLayout, timeout: float) -> dict[str, np.ndarray]:
-    """Run :mod:`~tcpe_cli.io._c3d_worker` on `path`; return its arrays or raise naming the file.
-
-    ``points`` comes back already as the Trial holds it: (n_frames, n_points, 3) float64, C
-    order, converted from the child's float32 file while it is mapped; the rest as the child
-    saved them.
-    """
-    limit = _MEMORY_BASE + _MEMORY_PER_DATA_BYTE * layout.data_bytes
-    result_bytes = 16 * layout.n_frames * layout.n_points  # float32 x, y, z and residual
-    with _child_folder(result_bytes) as out:
-        command = [
-            sys.executable,
-            "-P",
-            os.fspath(_WORKER_SCRIPT),
-            os.fspath(path),
-            os.fspath(out),
-            str(limit),
-        ]
-        try:
-            code, stderr = _run_child(command, None if math.isinf(timeout) else timeout)
-        except subprocess.TimeoutExpired:
-            raise ParseFailedError(
-                f"the C3D parser did not finish within {timeout:g} s", path
-            ) from None
-        except OSError as exc:
-            raise ParseFailedError(f"could not start the C3D parser process: {exc}", path) from exc
-        if code < 0:
-            raise ParseFailedError(f"the C3D parser crashed ({_signal_name(-code)})", path)
-        if code == _c3d_worker.EXIT_REJECTED:
-            error = out / _c3d_worker.ERROR
-            reason = error.read_text("utf-8").strip() if error.exists() else "no reason given"
-            raise InputFileError(f"ezc3d could not read the file: {reason}", path)
-        if code == _c3d_worker.EXIT_OUT_OF_MEMORY:
-            raise ParseFailedError(
-                f"the C3D parser ran out of memory ({limit / 2**30:.1f} GiB allowed for "
-                f"{layout.data_bytes} bytes of declared data): the parameter section is "
-                "probably corrupt",
-                path,
-            )
-        if code != _c3d_worker.EXIT_OK:
-            lines = stderr.decode("utf-8", "replace").strip().splitlines()
-            detail = f": {lines[-1]}" if lines else ""
-            raise ParseFailedError(
-                f"the C3D parser process failed (exit code {code}){detail}", path
-            )
-        return _load_result(out)
-
-
-def _run_child(command: list[str], timeout: float | None) -> tuple[int, bytes]:
-    """Run `command`; return its exit code and what it wrote to stderr.
-
-    Whatever ends the wait (the time limit, KeyboardInterrupt, any other exception), the child
-    is killed and reaped before this returns or raises, so it can write nothing more into its
-    folder once the folder is being removed. (:func:`subprocess.run` only kills it on an
-    interrupt, and does not wait for it to end.)
-    """
+@contextlib.contextmanager
+def _started_child(command: list[str]) -> Iterator[subprocess.Popen]:
+    """`command` started as the child; on leaving, however left (the time limit,
+    KeyboardInterrupt, any other exception, or no wait at all), a child still running is killed
+    and reaped, so it can write nothing more into its folder once the folder is being removed.
+    (:func:`subprocess.run` only kills it on an interrupt, and does not wait for it to end.)"""
     with subprocess.Popen(
         command,
         stdin=subprocess.DEVNULL,
@@ -270,12 +312,11 @@ def _run_child(command: list[str], timeout: float | None) -> tuple[int, bytes]:
         env={**os.environ, **_CHILD_THREADS},
     ) as child:
         try:
-            _, stderr = child.communicate(timeout=timeout)
-        except BaseException:
-            child.kill()
-            child.communicate()  # drains the pipes and reaps the child
-            raise
-        return child.returncode, stderr
+            yield child
+        finally:
+            if child.returncode is None:
+                child.kill()
+                child.communicate()  # drains the pipes and reaps the child
 
 
 def _load_result(out: Path) -> dict[str, np.ndarray]:
