@@ -35,7 +35,6 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Self
 
-import ezc3d
 import numpy as np
 
 try:
@@ -535,6 +534,8 @@ def write_c3d_arrays(
             f"{path}: the C3D header holds frame numbers 0 to 65535, the trial runs from frame "
             f"{first_frame} to {last_frame}"
         )
+
+    import ezc3d  # here only: files are read in the parser's child, so a run never loads it
 
     c3d = ezc3d.c3d()
     point = c3d["parameters"]["POINT"]
