@@ -321,16 +321,20 @@ def run(
     their reference configurations from a static trial; --landmark, --joint and --export add
     reconstructed landmarks, joint angles and an STA-compensated C3D or TRC.
     """
-    from .run import RunOptions, process_file
+    from .io import start_reading
 
-    with _about(file):
+    # a C3D file is parsed in a child process: started first, it runs while the rest loads
+    with start_reading(file, parse_timeout=parse_timeout) as reading, _about(file):
+        from .run import RunOptions, process_file
+
         settings = _settings(ctx, axis, reference, cluster, ref_frame, threshold, min_group,
                              deformable_strain, segment, segments, landmark, joint, pose_method,
                              static_frames)  # fmt: skip
         options = RunOptions(plots, parse_timeout, threads, triangles, static, _exports(export))
         _note_threads(threads)
         with _RunProgress(file, threads) as progress:
-            _, report = process_file(file, out, settings, options, progress=progress)
+            _, report = process_file(file, out, settings, options, progress=progress,
+                                     reading=reading)  # fmt: skip
     for w in _all_warnings(report.warnings, report.segments or {}):
         typer.echo(f"tcpe: warning: {file}: {w}", err=True)
     _print_report(report)

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Protocol
 from .engine import ClusterResult
 from .errors import SettingsError
 from .files import OutputSet, output_set, sha256_of
-from .io import read_trial
+from .io import TrialReading, read_trial
 from .output.parquet import (
     TriangleTableWriter,
     frame_table,
@@ -117,6 +117,7 @@ def process_file(
     stem: str | None = None,
     progress: RunProgress | None = None,
     source_name: str | None = None,
+    reading: TrialReading | None = None,
 ) -> tuple[TrialErrors, Report]:
     """Read one trial, analyse it, write its outputs; return its errors and its report.
 
@@ -130,6 +131,8 @@ def process_file(
         file's stem (``trial1`` for ``trial1.c3d``).
     progress : told when the analysis starts and after each block of frames.
     source_name : the trial's name in the outputs' metadata; None is its file name.
+    reading : the reading of ``path`` the caller has started (:func:`~tcpe_cli.io.start_reading`,
+        so that a C3D file is parsed while the caller loads this module); None reads it here.
 
     Returns
     -------
@@ -151,7 +154,10 @@ def process_file(
     if options.triangles and settings.segments:
         raise SettingsError("--triangles writes the per-TCPE table of one cluster: analyse one "
                             "segment at a time (--cluster) to keep its TCPEs")  # fmt: skip
-    trial = read_trial(path, parse_timeout=options.parse_timeout)
+    if reading is None:
+        trial = read_trial(path, parse_timeout=options.parse_timeout)
+    else:
+        trial = reading.trial()
     static = None
     if options.static is not None:
         static = _read_static(options.static, options.parse_timeout)
