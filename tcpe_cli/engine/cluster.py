@@ -21,7 +21,7 @@ import numpy as np
 from ..process import available_cores
 from .groups import normalise, relative_rotation_norms, select_group
 from .lsq import cluster_fits
-from .poses import group_vertices, translation
+from .poses import group_vertices, translation, translations
 from .rotations import angle_about_axis_cf, angle_about_axis_quat, karcher_mean_cf, matrix_from_quat
 from .tcpe import kinematics_cf, triangle_indices
 
@@ -495,14 +495,11 @@ def _analyse_chunk(
 def _translations(x, X, y, Y, quaternions, in_group, triangles) -> dict[str, np.ndarray]:
     """Each estimate's translation t = c(x) - R c(X) (eq. 20) over the markers it rests on: a
     TCPE group's vertices, the fits' visible markers, the truth's reference markers."""
-    out = {}
-    for m, q in quaternions.items():
-        if m == "true":
-            out[m] = translation(y, Y, q)
-        elif m in in_group:
-            out[m] = translation(x, X, q, used=group_vertices(in_group[m], triangles, len(X)))
-        else:
-            out[m] = translation(x, X, q)
+    cluster = {m: q for m, q in quaternions.items() if m != "true"}
+    used = {m: group_vertices(in_group[m], triangles, len(X)) for m in cluster if m in in_group}
+    out = translations(x, X, cluster, used)
+    if "true" in quaternions:
+        out = {"true": translation(y, Y, quaternions["true"]), **out}
     return out
 
 

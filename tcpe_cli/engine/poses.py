@@ -16,14 +16,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rotations import matrix_from_quat
-
-__all__ = ["group_vertices", "translation"]
+__all__ = ["group_vertices", "translation", "translations"]
 
 
 def _visible(points: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """(n_frames, n_markers) bool: finite in the frame and in the reference."""
-    return np.isfinite(points).all(-1) & np.isfinite(reference).all(-1)
+    """(n_frames, n_markers) bool: finite in the frame and in the reference (a sum of the
+    three coordinates is finite where all three are: a tenth of the time of ``.all(-1)``)."""
+    def finite(p: np.ndarray) -> np.ndarray:
+        return np.isfinite(p[..., 0] + p[..., 1] + p[..., 2])
+
+    return finite(points) & finite(reference)
 
 
 def translation(
@@ -93,19 +95,62 @@ def translation(
         )
     if q.shape != (points.shape[0], 4):
         raise ValueError(f"expected q ({points.shape[0]}, 4), got {q.shape}")
-    mask = _visible(points, reference)
     if used is not None:
         used = np.asarray(used, dtype=bool)
-        if used.shape != mask.shape:
-            raise ValueError(f"expected used {mask.shape}, got {used.shape}")
-        mask &= used
-    n = mask.sum(-1)
-    w = mask / np.maximum(n, 1)[:, None]  # (n_frames, n_markers) weights of the centroids
-    c_x = np.einsum("fm,fmi->fi", w, np.where(mask[..., None], points, 0.0))  # eq. 20
-    c_X = w @ np.where(np.isfinite(reference), reference, 0.0)
-    t = c_x - np.einsum("fij,fj->fi", matrix_from_quat(q), c_X)
-    t[n == 0] = np.nan
-    return t
+        if used.shape != points.shape[:2]:
+            raise ValueError(f"expected used {points.shape[:2]}, got {used.shape}")
+    return translations(points, reference, {"": q}, {"": used})[""]
+
+
+def translations(points: np.ndarray, reference: np.ndarray, quaternions: dict[str, np.ndarray],
+                 used: dict[str, np.ndarray | None]) -> dict[str, np.ndarray]:  # fmt: skip
+    """:func:`translation` of several rotations of one cluster at once: the points with their
+    gaps zeroed are made once for all, and where two estimates count the same markers (the
+    fits') their centroids once.
+
+    Parameters
+    ----------
+    points, reference : as :func:`translation`.
+    quaternions : name -> (n_frames, 4) unit quaternions.
+    used : name -> (n_frames, n_markers) bool, or None for every visible marker.
+
+    Returns
+    -------
+    dict, name -> (n_frames, 3) ndarray, mm.
+    """
+    visible = _visible(points, reference)
+    x0 = np.where(visible[..., None], points, 0.0)
+    X0 = np.where(np.isfinite(reference), reference, 0.0)
+    centroids: dict[int, tuple] = {}
+    out = {}
+    for name, q in quaternions.items():
+        mask = used.get(name)
+        key = id(mask)
+        if key not in centroids:
+            counted = visible if mask is None else visible & mask
+            n = counted.sum(-1)
+            w = counted / np.maximum(n, 1)[:, None]  # (n_frames, n_markers) centroid weights
+            # eq. 20; np.dot, not @: numpy's matmul of (n, 7) by (7, 3) is 20 times slower
+            centroids[key] = (np.einsum("fm,fmi->fi", w, x0), np.dot(w, X0), n == 0)
+        c_x, c_X, none = centroids[key]
+        t = c_x - _rotate(q, c_X)
+        t[none] = np.nan
+        out[name] = t
+    return out
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b of (n, 3) arrays (np.cross converts its inputs first, at twice the cost)."""
+    a1, a2, a3 = a[:, 0], a[:, 1], a[:, 2]
+    b1, b2, b3 = b[:, 0], b[:, 1], b[:, 2]
+    return np.stack([a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1], axis=1)
+
+
+def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """R(q) v for each frame, without the matrices: v + 2 w (u x v) + 2 u x (u x v)."""
+    w, u = q[:, :1], q[:, 1:]
+    uv = _cross(u, v)
+    return v + 2.0 * (w * uv + _cross(u, uv))
 
 
 def group_vertices(members: np.ndarray, triangles: np.ndarray, n_markers: int) -> np.ndarray:
@@ -136,4 +181,5 @@ def group_vertices(members: np.ndarray, triangles: np.ndarray, n_markers: int) -
     """
     incidence = np.zeros((len(triangles), n_markers))
     np.put_along_axis(incidence, np.asarray(triangles), 1.0, axis=1)  # TCPE -> its vertices
-    return (members.T.astype(np.float64) @ incidence) > 0
+    # (markers, TCPEs) by (TCPEs, frames): both operands contiguous, one BLAS product
+    return (np.dot(incidence.T, members.astype(np.float64)) > 0).T
