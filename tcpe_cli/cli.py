@@ -106,7 +106,7 @@ def _about(file: Path) -> Iterator[None]:
 AxisOpt = Annotated[str | None, typer.Option("--axis", help="Two markers (first -> second), x, y, z or a vector '0,1,0' (default: markers1-2; y with segments).")]
 ReferenceOpt = Annotated[list[str] | None, typer.Option("--reference", help="Rigid reference markers, or 'none' (the default markers1-4 is used only where it is rigid); with --segment, SEGMENT=SELECTION, repeatable (default none).")]
 SegmentOpt = Annotated[list[str] | None, typer.Option("--segment", help="NAME=SELECTION: one body segment's cluster markers, repeatable (--cluster is the one-segment form, named 'cluster').")]
-SegmentsFileOpt = Annotated[Path | None, typer.Option("--segments", help="A TOML file of [segment.NAME] markers, landmarks, reference and [joint.NAME] proximal, distal, sequence.")]
+SegmentsFileOpt = Annotated[Path | None, typer.Option("--segments", help="A TOML file of segment.NAME tables (markers, landmarks, reference) and joint.NAME tables (proximal, distal, sequence).")]
 StaticOpt = Annotated[Path | None, typer.Option("--static", help="A static trial: each segment's reference configuration is its mean posture there.")]
 StaticFramesOpt = Annotated[str | None, typer.Option("--static-frames", help="A:B, the static's frames to average (file frame numbers, both included).")]
 LandmarkOpt = Annotated[list[str] | None, typer.Option("--landmark", help="SEGMENT=SELECTION: points rigidly attached to that segment's bone, measured in the static (or the reference frame); repeatable.")]
