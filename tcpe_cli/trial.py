@@ -98,10 +98,12 @@ class Trial:
 
     @property
     def n_frames(self) -> int:
+        """The trial's frames."""
         return self.points.shape[0]
 
     @property
     def n_markers(self) -> int:
+        """The trial's markers (points that are not markers are not counted)."""
         return self.points.shape[1]
 
     @property
