@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
+from .engine import METHODS
 from .errors import InputFileWarning, SelectionError, SettingsError
 from .files import sha256_of
 from .io import read_trial
@@ -242,9 +243,13 @@ class TableReport:
 
     def to_frame(self) -> pd.DataFrame:
         """Table 1 as a DataFrame: one row a method (:data:`~tcpe_cli.table1.TABLE_METHODS`),
-        one column a value of its row (deg and %; NaN where the method is not available)."""
+        one column a value of its row (deg and %; NaN where the method is not available). A
+        report of several segments gives each segment's rows, indexed (segment, method)."""
         import pandas as pd
 
+        if self.report.segments is not None:
+            return pd.concat({name: TableReport(seg).to_frame()
+                              for name, seg in self.report.segments.items()}, names=["segment"])  # fmt: skip
         rows = {m: self.report.methods[m] for m in TABLE_METHODS if m in self.report.methods}
         frame = pd.DataFrame.from_dict(rows, orient="index")
         frame.index.name = "method"
@@ -413,10 +418,12 @@ class Result:
                     **{f"q_{c}": q[ok, k] for k, c in enumerate("wxyz")},
                     **{f"t_{c}": t[ok, k] for k, c in enumerate("xyz")},
                 }))  # fmt: skip
-        frame = pd.concat(parts, ignore_index=True).sort_values(
-            ["frame", "segment", "method"], kind="stable", ignore_index=True)
-        for column in ("segment", "method"):
-            frame[column] = frame[column].astype("category")
+        frame = pd.concat(parts, ignore_index=True)
+        order = {"segment": list(self.segments), "method": list(METHODS)}  # as the tables'
+        for column, categories in order.items():
+            frame[column] = pd.Categorical(frame[column], categories=categories)
+        frame = frame.sort_values(["frame", "segment", "method"], kind="stable",
+                                  ignore_index=True)  # frame-major, as the other tables
         frame.attrs = json.loads(json.dumps(self.metadata))
         return frame
 

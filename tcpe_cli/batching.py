@@ -327,6 +327,15 @@ def run_batch(
         from .io import read_trial
 
         read_trial(options.static, parse_timeout=options.parse_timeout)
+        static = Path(options.static).resolve()
+        if any(file.resolve() == static for file, _ in trials):  # a session folder holds it
+            trials = [(file, root) for file, root in trials if file.resolve() != static]
+            if notify is not None:
+                notify(f"note: {options.static} is the static trial (--static): it is not "
+                       "analysed as a trial")  # fmt: skip
+            if not trials:
+                raise InputFileError("no trial found besides the static trial (--static)",
+                                     ", ".join(map(str, paths)))  # fmt: skip
     items = _plan(trials, out_path)
     report_dir = out_path if out_path is not None else Path.cwd()
     result = BatchRun(items, report_path=report_dir / "tcpe-report.md")
@@ -440,6 +449,9 @@ def _write_pooled(result: BatchRun, settings: Settings, options: RunOptions,
         for trial, item in zip(segment.trials, ok):
             trial.path = item.rel
     report.settings = asdict(settings)
+    if options.static is not None or options.export:  # what else made the trials' outputs
+        report.settings["static"] = None if options.static is None else str(options.static)
+        report.settings["export"] = list(options.export)
     if result.interrupted is not None:
         report.interrupted = signal.Signals(result.interrupted).name
         report.unfinished = [i.rel for i in items if not i.done]

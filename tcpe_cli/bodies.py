@@ -203,9 +203,9 @@ class ExportedPoints:
     ----------
     replaced : the trial's label -> (n_frames, 3) mm, each segment marker's reconstruction (a
         gap, NaN, where its segment has no pose).
-    added : label -> (n_frames, 3) mm, the landmarks: the trial's 'Subject:' prefix and the
-        landmark's name, with '_<segment>' where the landmark is given for two segments or the
-        trial already has a point of that name.
+    added : label -> (n_frames, 3) mm, the landmarks: the 'Subject:' prefix of their segment's
+        markers and the landmark's name, with '_<segment>' where the landmark is given for two
+        segments or the trial already has a point of that name.
     """
 
     replaced: dict[str, np.ndarray]
@@ -250,12 +250,16 @@ def export_points(trial, points: Sequence[SegmentPoints]) -> ExportedPoints:
                 owner[label] = p.segment
                 replaced[label] = p.reconstructed[:, k]
             else:
-                landmarks.append((label.rsplit(":", 1)[-1], p.segment, p.reconstructed[:, k]))
-    prefix = _subject_prefix(trial.labels)
-    taken = {label.rsplit(":", 1)[-1] for label in trial.labels}
-    names = [name for name, _, _ in landmarks]
+                # a landmark takes its segment's markers' subject ('Daphnee:'), whatever the
+                # static called it: a file may hold several subjects (or a subject and a rig)
+                prefix = _subject_prefix([m for m, kind in zip(p.labels, p.kinds)
+                                          if kind == "marker"])  # fmt: skip
+                landmarks.append((prefix, label.rsplit(":", 1)[-1], p.segment,
+                                  p.reconstructed[:, k]))  # fmt: skip
+    taken = set(trial.labels)
+    names = [prefix + name for prefix, name, _, _ in landmarks]
     added = {}
-    for name, segment, xyz in landmarks:
-        twice = names.count(name) > 1 or name in taken
+    for prefix, name, segment, xyz in landmarks:
+        twice = names.count(prefix + name) > 1 or prefix + name in taken
         added[f"{prefix}{name}_{segment}" if twice else f"{prefix}{name}"] = xyz
     return ExportedPoints(replaced, added)

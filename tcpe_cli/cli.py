@@ -244,7 +244,13 @@ def _settings(ctx, axis, reference, cluster, ref_frame, threshold, min_group, de
 
 
 def _exports(export: str | None) -> tuple[str, ...]:
-    return tuple(e.strip().lower() for e in export.split(",")) if export else ()
+    if export is None:
+        return ()
+    formats = tuple(e.strip().lower() for e in export.split(","))
+    if not all(formats):
+        raise SettingsError(f"--export: formats separated by single commas, as 'c3d,trc', got "
+                            f"'{export}'")  # fmt: skip
+    return formats
 
 
 @app.command()
@@ -434,11 +440,13 @@ def _print_report(report) -> None:
         for name, segment in (report.segments or {}).items():
             _echo(f"segment {name}: {summary_line(segment)}")
             _echo(table_markdown(segment))
+        poses = next((seg.poses for seg in (report.segments or {}).values() if seg.poses), {})
+        pose_method = poses.get("pose_method", "combined")
         for name, j in (report.joints or {}).items():
             rows = j["methods"]
-            shown = rows.get("combined") or next(iter(rows.values()), None)
+            method = pose_method if pose_method in rows else next(iter(rows), None)
+            shown = rows.get(method)
             if shown is not None:
-                method = "combined" if "combined" in rows else next(iter(rows))
                 ranges = ", ".join(
                     f"{j['sequence'][k - 1]} {shown[f'angle_{k}_min']:.1f} to "
                     f"{shown[f'angle_{k}_max']:.1f}" for k in (1, 2, 3))  # fmt: skip

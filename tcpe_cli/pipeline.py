@@ -343,7 +343,8 @@ def select(trial: Trial, settings: Settings, segment: Segment | None = None,
     n_tcpes = len(cluster) * (len(cluster) - 1) * (len(cluster) - 2) // 6
     if n_tcpes < settings.min_group:
         raise SettingsError(
-            f"a {len(cluster)}-marker cluster has {n_tcpes} TCPE{'s' * (n_tcpes != 1)}, fewer "
+            ("" if segment.name == CLUSTER_SEGMENT else f"{opt['cluster']}: ")
+            + f"a {len(cluster)}-marker cluster has {n_tcpes} TCPE{'s' * (n_tcpes != 1)}, fewer "
             f"than --min-group {settings.min_group}: no group can be formed; use "
             + (
                 "--min-group 1 (the one TCPE is then every group, and HD, which needs 4 markers, "
@@ -523,6 +524,10 @@ class TrialResult:
     hd_conditioning: dict[str, float] = field(default_factory=dict)
     deformable_unreliable: str | None = None
 
+    def __repr__(self) -> str:
+        return (f"<TrialResult {self.selection.segment!r}: {self.trial.n_frames} frames, "
+                f"{len(self.tcpe_labels)} TCPEs, {len(self.warnings)} warnings>")
+
     @property
     def deformable(self) -> np.ndarray:
         """(n_frames,) bool: ||E||_HD > deformable_strain (NaN counts as not deformable)."""
@@ -681,11 +686,15 @@ def prepare(trial: Trial, settings: Settings, *, segment: Segment | None = None,
         is the default one (``settings.reference_given`` False) and is not rigid
         (:func:`reference_rigidity`).
     """
+    segment = segment or settings.segment_list()[0]
     selection = select(trial, settings, segment, static)
     notes: list[str] = []
     rigidity = reference_rigidity(trial, selection.reference) if selection.reference else None
+    # a segment's own truth markers are always named by the user; the one segment's may be
+    # the pendulum's default
+    given = settings.reference_given if not settings.segments else True
     if rigidity is not None and not rigidity.rigid:
-        if not settings.reference_given:
+        if not given:
             names = ", ".join(trial.labels[i] for i in selection.reference)
             raise SelectionError(
                 f"--reference: the default rigid reference, {settings.reference} ({names}), is "
@@ -696,13 +705,58 @@ def prepare(trial: Trial, settings: Settings, *, segment: Segment | None = None,
             f"the reference markers are not rigid: {rigidity.describe()}; the true angle, and "
             "every error against it, carries their deformation"
         )
+    if static is not None:
+        notes += _static_notes(trial, static, selection)
     return Analysis(trial, settings, selection, tcpe_names(trial, selection), tuple(notes))
+
+
+#: A static's cluster is taken for another posture of the same markers where no pair of them is
+#: further than this (mm), or this share of its length, from its median distance in the trial.
+#: Measured: 5.5 mm (4 %) at most on BTK's FunctionalLHip thigh against its own static, under
+#: 1 mm on its shank and on kineticstoolkit's static + propulsion pair; pyCGM's static of
+#: another subject, with the same labels, differs by 59 mm.
+STATIC_MISMATCH_MM = 20.0
+STATIC_MISMATCH_SHARE = 0.15
+
+
+def _static_notes(trial: Trial, static: Trial, selection: Selection) -> list[str]:
+    """What a static trial that may not be this trial's says: another rate, or a cluster whose
+    shape differs from the trial's more than soft tissue moves it."""
+    notes = []
+    if not np.isclose(static.rate, trial.rate, rtol=1e-6):
+        notes.append(f"the static trial is recorded at {static.rate:g} Hz and the trial at "
+                     f"{trial.rate:g} Hz: is the static of this session?")  # fmt: skip
+    X = selection.configuration
+    i, j = np.triu_indices(len(X), 1)
+    in_static = np.linalg.norm(X[i] - X[j], axis=-1)
+    points = trial.points[:, selection.cluster]
+    d = np.linalg.norm(points[:, i] - points[:, j], axis=-1)
+    seen = np.isfinite(d).any(0)
+    if seen.any():
+        with np.errstate(all="ignore"):
+            in_trial = np.nanmedian(d[:, seen], axis=0)
+        gap = np.abs(in_static[seen] - in_trial)
+        limit = np.maximum(STATIC_MISMATCH_MM, STATIC_MISMATCH_SHARE * in_trial)
+        k = int(np.argmax(gap / limit))
+        if gap[k] > limit[k]:
+            a = trial.labels[selection.cluster[i[seen][k]]]
+            b = trial.labels[selection.cluster[j[seen][k]]]
+            notes.append(
+                f"the static's cluster is not this trial's shape: {a} to {b} is "
+                f"{in_static[seen][k]:.1f} mm in the static and {in_trial[k]:.1f} mm in the trial "
+                f"(median), more than soft tissue moves markers ({limit[k]:.0f} mm): is the "
+                "static of this subject and session, with the same marker placement?"
+            )
+    return notes
 
 
 def prepare_segments(trial: Trial, settings: Settings, *, static: Trial | None = None
                      ) -> tuple[Analysis, ...]:  # fmt: skip
     """Every segment of the settings resolved against a trial (:func:`prepare`), in order;
     each names its segment in its errors (they carry no path)."""
+    if static is None and settings.static_frames is not None:
+        raise SettingsError("--static-frames chooses the frames of a static trial: give the "
+                            "static with --static")  # fmt: skip
     return tuple(prepare(trial, settings, segment=segment, static=static)
                  for segment in settings.segment_list())  # fmt: skip
 

@@ -14,6 +14,8 @@ from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
+import numpy as np
+
 from .engine import ClusterResult
 from .errors import SettingsError
 from .files import OutputSet, output_set, sha256_of
@@ -151,9 +153,9 @@ def process_file(
     path = Path(path)
     stem = stem if stem is not None else path.stem
     out = Path(out_dir) if out_dir is not None else path.parent
-    if options.triangles and settings.segments:
+    if options.triangles and len(settings.segments) > 1:
         raise SettingsError("--triangles writes the per-TCPE table of one cluster: analyse one "
-                            "segment at a time (--cluster) to keep its TCPEs")  # fmt: skip
+                            "segment at a time (one --segment, or --cluster) to keep its TCPEs")  # fmt: skip
     if reading is None:
         trial = read_trial(path, parse_timeout=options.parse_timeout)
     else:
@@ -321,6 +323,7 @@ def trial_products(results: list[TrialResult], metadata: dict, stem: str, *,
         points = [segment_points(tr, settings.pose_method) for tr in results]
         for e, tr, p in zip(errors, results, points):
             e.poses = pose_summary(tr, p)
+            e.warnings += _pose_gaps(p, len(tr.selection.cluster))
         if settings.joints:
             joints = joint_results({tr.selection.segment: tr for tr in results}, settings.joints)
     if not settings.segments:
@@ -337,6 +340,19 @@ def trial_products(results: list[TrialResult], metadata: dict, stem: str, *,
         joints=joint_summary(joints) if joints else None,
     )  # fmt: skip
     return TrialProducts(results, container, points, joints, metadata)
+
+
+def _pose_gaps(points: SegmentPoints, n_markers: int) -> list[str]:
+    """A note where the pose method leaves gaps in frames whose markers were measured: there
+    the reconstruction (and an exported marker) is missing, never the measurement instead."""
+    measured = np.isfinite(points.measured[:, :n_markers]).all(-1).any(-1)
+    lost = int((measured & ~np.isfinite(points.reconstructed[:, 0]).all(-1)).sum())
+    if not lost:
+        return []
+    return [(f"{lost} of {int(measured.sum())} frames with markers measured have no "
+            f"{points.method} pose: the reconstructed markers and landmarks (and an exported "
+            "marker) are gaps there; --pose-method RB or a smaller --min-group gives a pose in "
+            "more frames")]
 
 
 def _write_products(products: TrialProducts, staged: OutputPaths, final: OutputPaths,

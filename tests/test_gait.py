@@ -831,3 +831,82 @@ def test_segment_usage_errors_exit_2(args, names, tmp_path):
     for name in names:
         assert name in lines[0], lines[0]
     assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())
+
+
+# --- what a new user met ----------------------------------------------------------------------
+
+
+def test_a_segments_own_truth_markers_that_are_not_rigid_are_used_with_a_warning(tmp_path):
+    """Truth markers named for a segment are the user's choice, never the pendulum's default:
+    where they are not rigid they are used, with a warning, as a named --reference is."""
+    result = invoke("run", LHIP, "--segment", "shank=" + ",".join(SHANK),
+                    "--reference", "shank=LTIB,LANK,LKNE", "--no-plots", "--out", tmp_path)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "segment shank: the reference markers are not rigid" in result.output
+    report = json.loads((tmp_path / f"{LHIP.stem}.tcpe-report.json").read_text())
+    assert "errors_3d" in report["segments"]["shank"]["poses"]
+
+
+def test_a_static_of_another_subject_is_warned_about(tmp_path):
+    other = DATA / "pycgm_Sample_Static_first40.c3d"  # pyCGM's subject, the same labels
+    result = invoke("run", LHIP, "--static", other, "--segment", "thigh=LTHI,LKNE,LASI",
+                    "--min-group", 1, "--no-plots", "--out", tmp_path)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "the static trial is recorded at 100 Hz and the trial at 120 Hz" in result.output
+    assert "the static's cluster is not this trial's shape" in result.output
+    own = invoke("run", LHIP, *GAIT_ARGS, "--no-plots", "--out", tmp_path / "own")
+    assert own.exit_code == 0 and "not this trial's shape" not in own.output
+
+
+def test_a_batch_skips_its_static_and_records_it(tmp_path):
+    session = tmp_path / "session"
+    session.mkdir()
+    shutil.copy(LHIP, session / "walk.c3d")
+    shutil.copy(STATIC, session / "static.c3d")
+    result = invoke("batch", session, *GAIT_ARGS[2:], "--static", session / "static.c3d",
+                    "--jobs", 1, "--out", tmp_path / "out")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "static.c3d is the static trial (--static): it is not analysed" in result.output
+    assert not (tmp_path / "out" / "static.tcpe.parquet").exists()
+    pooled = json.loads((tmp_path / "out" / "tcpe-report.json").read_text())
+    assert [t["trial"] for t in pooled["trials"]] == ["walk"]
+    assert pooled["settings"]["static"].endswith("static.c3d")
+
+
+def test_usage_mistakes_are_one_line_and_exit_2(tmp_path):
+    for args in (["--static-frames", "16:20", "--segment", "thigh=" + ",".join(THIGH)],
+                 [*GAIT_ARGS, "--export", "c3d,,trc"],
+                 ["--segment", "foot=LF01,LF02,LF03"]):  # fmt: skip
+        result = invoke("run", LHIP, *args, "--no-plots", "--out", tmp_path)
+        assert result.exit_code == 2, (args, result.output)
+        assert "Traceback" not in result.output and result.output.count("tcpe: error:") == 1
+    assert "--segment foot: a 3-marker cluster has 1 TCPE" in result.output
+
+
+def test_one_segment_writes_its_triangles_and_the_joint_line_follows_the_pose_method(tmp_path):
+    one = invoke("run", LHIP, "--segment", "thigh=" + ",".join(THIGH), "--triangles",
+                 "--no-plots", "--out", tmp_path / "one")  # fmt: skip
+    assert one.exit_code == 0, one.output
+    assert (tmp_path / "one" / f"{LHIP.stem}.tcpe-triangles.parquet").is_file()
+    rb = invoke("run", LHIP, *GAIT_ARGS, "--pose-method", "RB", "--no-plots", "--out",
+                tmp_path / "rb")  # fmt: skip
+    assert rb.exit_code == 0 and "joint knee (YXZ, RB):" in rb.output
+
+
+def test_a_landmark_takes_its_segments_subject_prefix():
+    from tcpe_cli.bodies import SegmentPoints, export_points
+    from tcpe_cli.trial import Trial
+
+    xyz_ = np.zeros((2, 4, 3))
+    points = SegmentPoints("arm", "combined", ("Ann:A1", "Ann:A2", "Ann:A3", "EPIC"),
+                           ("marker",) * 3 + ("landmark",), xyz_, xyz_, np.zeros((2, 4)))  # fmt: skip
+    trial = Trial(("Ann:A1", "Ann:A2", "Ann:A3", "rig:R1"), np.zeros((2, 4, 3)), 100.0)
+    assert list(export_points(trial, [points]).added) == ["Ann:EPIC"]
+
+
+def test_frames_without_a_pose_where_markers_were_measured_are_said(tmp_path):
+    pc = DATA / "pc_int.c3d"
+    result = invoke("run", pc, "--segment", "shank=RSK1,RSK2,RSK3,RTA1,RFT1", "--no-plots",
+                    "--out", tmp_path)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "frames with markers measured have no combined pose" in result.output

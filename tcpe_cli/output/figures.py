@@ -205,7 +205,7 @@ def draw_joints(joints: Sequence[JointResult], times: np.ndarray, name: str) -> 
         sequence = j.joint.sequence
         for k, ax in enumerate(row):
             for key, label, ls in _JOINT_STYLES:
-                if key in j.angles:
+                if key in j.angles and np.isfinite(j.angles[key][:, k]).any():  # HD of 3 markers
                     x, (y,) = _per_frame(times, j.angles[key][:, k])
                     _plot(ax, x, y, ls, color=_COLOURS[key], lw=1.4, label=label)
             ax.set_title(f"{_plain(j.joint.name)}: angle {k + 1} ({sequence[k]} of {sequence})")
