@@ -438,7 +438,7 @@ def _draw_selection(fig: Figure, tr: TrialResult, data: FigureData, name: str) -
     ax.set_xlabel("frames in the combined group [% of the frames where the TCPE was valid]")
     ax.set_ylabel("TCPE (its markers)")
     which = (f"the top {len(shown)} of {n_tcpes} TCPEs" if n_tcpes > len(shown)
-             else f"all {n_tcpes} TCPEs")  # fmt: skip
+             else "the one TCPE" if n_tcpes == 1 else f"all {n_tcpes} TCPEs")  # fmt: skip
     ax.set_title(f"{name}: how often each TCPE was in the combined group\n({which} shown; "
                  f"threshold {tr.settings.threshold:g}, min group {tr.settings.min_group})",
                  loc="left")  # fmt: skip
