@@ -612,21 +612,23 @@ class Analysis:
         if selection.reference:
             true_points = trial.points[:, selection.reference]
             true_reference = selection.true_configuration
-        chunks = []
         if chunk_tcpes is None:
             chunk_tcpes = on_chunk is not None
         want_tcpes = keep_tcpes or chunk_tcpes
-        for chunk in iter_chunks(
-            points, reference, selection.axis, true_points=true_points,
-            true_reference=true_reference,
-            settings=replace(self.settings.engine(), threads=threads), keep_tcpes=want_tcpes,
-        ):  # fmt: skip
-            if on_chunk is not None:
-                on_chunk(chunk)
-            if want_tcpes and not keep_tcpes:  # keep only the per-frame results
-                chunk = replace(chunk, **{name: None for name in PER_TCPE_FIELDS})
-            chunks.append(chunk)
-        result = ClusterResult.concatenate(chunks)
+
+        def kept():
+            for chunk in iter_chunks(
+                points, reference, selection.axis, true_points=true_points,
+                true_reference=true_reference,
+                settings=replace(self.settings.engine(), threads=threads), keep_tcpes=want_tcpes,
+            ):  # fmt: skip
+                if on_chunk is not None:
+                    on_chunk(chunk)
+                if want_tcpes and not keep_tcpes:  # keep only the per-frame results
+                    chunk = replace(chunk, **{name: None for name in PER_TCPE_FIELDS})
+                yield chunk
+
+        result = ClusterResult.gather(kept(), len(points))
         unavailable = _unavailable_methods(selection, result)
         conditioning = _hd_conditioning(selection, result)
         notes = list(trial.warnings) + list(self.notes)

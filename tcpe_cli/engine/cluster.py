@@ -12,7 +12,7 @@ frames. The results are turned back to frames first.
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, fields
 
@@ -184,18 +184,47 @@ class ClusterResult:
     @classmethod
     def concatenate(cls, chunks: list[ClusterResult]) -> ClusterResult:
         """One result from consecutive chunks (counts are recomputed)."""
-        first = chunks[0]
-        merged = {"start": first.start, "stop": chunks[-1].stop, "triangles": first.triangles}
-        for f in fields(cls):
-            if f.name in merged or f.name == "counts":
-                continue
-            value = getattr(first, f.name)
-            if isinstance(value, dict):
-                merged[f.name] = {
-                    k: np.concatenate([getattr(c, f.name)[k] for c in chunks]) for k in value
-                }
-            elif value is not None:
-                merged[f.name] = np.concatenate([getattr(c, f.name) for c in chunks])
+        return cls.gather(chunks, chunks[-1].stop - chunks[0].start)
+
+    @classmethod
+    def gather(cls, chunks: Iterable[ClusterResult], n_frames: int) -> ClusterResult:
+        """One result of ``n_frames`` from consecutive chunks, each copied into arrays made
+        for the whole trial when the first arrives: the chunks need not be kept until the last
+        (a list of them and its concatenation would hold every array twice). Counts are
+        recomputed.
+
+        Raises
+        ------
+        ValueError : no chunk, or chunks that do not cover the ``n_frames`` frames in order.
+        """
+        merged: dict | None = None
+        start = stop = 0
+        for chunk in chunks:
+            if merged is None:
+                start = stop = chunk.start
+                merged = {"start": start, "stop": start + n_frames,
+                          "triangles": chunk.triangles}  # fmt: skip
+                for f in fields(cls):
+                    value = getattr(chunk, f.name)
+                    if f.name in merged or f.name == "counts" or value is None:
+                        continue
+                    if isinstance(value, dict):
+                        merged[f.name] = {k: np.empty((n_frames, *v.shape[1:]), v.dtype)
+                                          for k, v in value.items()}  # fmt: skip
+                    else:
+                        merged[f.name] = np.empty((n_frames, *value.shape[1:]), value.dtype)
+            if chunk.start != stop:
+                raise ValueError(f"chunks out of order: frames {chunk.start}- after {stop}")
+            rows = slice(chunk.start - start, chunk.stop - start)
+            for name, target in merged.items():
+                if isinstance(target, dict):
+                    for k, array in target.items():
+                        array[rows] = getattr(chunk, name)[k]
+                elif isinstance(target, np.ndarray) and name != "triangles":
+                    target[rows] = getattr(chunk, name)
+            stop = chunk.stop
+        if merged is None or stop != start + n_frames:
+            raise ValueError(f"chunks of {stop - start} frames for {n_frames}")
         result = cls(**merged)
         result.counts = frame_counts(result)
         return result
@@ -399,15 +428,15 @@ def analyse_cluster(
     >>> bool(np.allclose(in_m.angles["combined"], res.angles["combined"], atol=1e-9))
     True
     """
-    chunks = list(
-        iter_chunks(
-            points, reference, axis, true_points=true_points, true_reference=true_reference,
-            settings=settings, keep_tcpes=keep_tcpes,
-        )
-    )
-    if not chunks:
+    points = np.asarray(points, dtype=np.float64)
+    if points.ndim == 3 and points.shape[0] == 0:
         raise ValueError("points hold no frame")
-    return ClusterResult.concatenate(chunks)
+    n_frames = points.shape[0] if points.ndim else 0  # iter_chunks refuses other shapes
+    chunks = iter_chunks(
+        points, reference, axis, true_points=true_points, true_reference=true_reference,
+        settings=settings, keep_tcpes=keep_tcpes,
+    )  # fmt: skip
+    return ClusterResult.gather(chunks, n_frames)
 
 
 def _analyse_chunk(
