@@ -29,10 +29,7 @@ from .output.parquet import METADATA_KEY, TriangleTableWriter
 from .output.paths import OutputPaths, output_paths
 from .output.report import report_json, report_markdown
 from .pipeline import (
-    CLUSTER_SEGMENT,
     DEFAULT_REFERENCE,
-    Joint,
-    Segment,
     Settings,
     TrialResult,
     prepare_segments,
@@ -166,9 +163,8 @@ def _settings(labels: tuple[str, ...] | None, axis: MarkerSelection | None,
     given = reference is not _DEFAULT_REFERENCE
     if isinstance(reference, str) and reference.strip().lower() == "none":
         reference = None
-    landmarks = dict(landmarks or {})
     lm_labels = landmark_labels if landmark_labels is not None else labels
-    built = []
+    specs = {}
     for name, value in (segments or {}).items():
         spec = dict(value) if isinstance(value, Mapping) else {"markers": value}
         unknown = set(spec) - {"markers", "landmarks", "reference"}
@@ -176,20 +172,12 @@ def _settings(labels: tuple[str, ...] | None, axis: MarkerSelection | None,
             raise SettingsError(f"segments[{name!r}]: a selection of markers, or a dict of "
                                 "'markers' (required), 'landmarks' and 'reference'"
                                 + (f", not {', '.join(sorted(unknown))}" if unknown else ""))  # fmt: skip
-        lm = [spec["landmarks"]] if spec.get("landmarks") is not None else []
-        lm += [landmarks.pop(name)] if name in landmarks else []
-        texts = [_selection_text(v, lm_labels, f"--landmark {name}") for v in lm]
-        built.append(Segment(
-            name, _selection_text(spec["markers"], labels, f"--segment {name}"),
-            ",".join(texts) if texts else None,
-            _selection_text(spec.get("reference"), labels, f"--reference {name}")))  # fmt: skip
-    cluster_landmarks = None
-    if landmarks:
-        if built or set(landmarks) != {CLUSTER_SEGMENT}:
-            raise SettingsError(f"landmarks: no segment {', '.join(map(repr, landmarks))} "
-                                f"(segments: {', '.join(s.name for s in built) or 'cluster'})")  # fmt: skip
-        cluster_landmarks = _selection_text(landmarks[CLUSTER_SEGMENT], lm_labels, "--landmark")
-    if built:
+        specs[name] = {
+            "markers": _selection_text(spec["markers"], labels, f"--segment {name}"),
+            "landmarks": _selection_text(spec.get("landmarks"), lm_labels, f"--landmark {name}"),
+            "reference": _selection_text(spec.get("reference"), labels, f"--reference {name}"),
+        }
+    if specs:
         if given and reference is not None:
             raise SettingsError("with segments, give each segment's truth markers in "
                                 "segments={name: {'markers': ..., 'reference': ...}}")  # fmt: skip
@@ -200,17 +188,20 @@ def _settings(labels: tuple[str, ...] | None, axis: MarkerSelection | None,
         if len(parts) not in (2, 3):
             raise SettingsError(f"joints[{name!r}]: 'PROXIMAL:DISTAL[:SEQUENCE]' or a tuple "
                                 f"(proximal, distal[, sequence]), got {value!r}")  # fmt: skip
-        joint_specs.append(Joint(name, *parts))
+        joint_specs.append((name, parts[0], parts[1], parts[2] if len(parts) == 3 else None))
     if static_frames is not None and not isinstance(static_frames, str):
         first, last = static_frames
         static_frames = f"{first}:{last}"
-    return Settings(
+    return Settings.assemble(
+        segments=specs,
+        landmarks={name: [_selection_text(v, lm_labels, f"--landmark {name}")]
+                   for name, v in (landmarks or {}).items()},
+        joints=joint_specs,
         axis=_selection_text(axis, labels, "--axis", axis=True),
         reference=_selection_text(reference, labels, "--reference"),
         cluster=_selection_text(cluster, labels, "--cluster"), ref_frame=ref_frame,
         threshold=threshold, min_group=min_group, deformable_strain=deformable_strain,
-        reference_given=given, segments=tuple(built), landmarks=cluster_landmarks,
-        joints=tuple(joint_specs), pose_method=pose_method, static_frames=static_frames,
+        reference_given=given, pose_method=pose_method, static_frames=static_frames,
     )  # fmt: skip
 
 

@@ -178,7 +178,7 @@ def _segments_file(path: Path) -> tuple[dict, list]:
 def _settings(ctx, axis, reference, cluster, ref_frame, threshold, min_group, deformable,
               segment=None, segments_file=None, landmark=None, joint=None, pose_method="combined",
               static_frames=None):  # fmt: skip
-    from .pipeline import DEFAULT_REFERENCE, Joint, Segment, Settings
+    from .pipeline import DEFAULT_REFERENCE, Settings
 
     references = list(reference or [])
     segments: dict[str, dict] = {}
@@ -191,16 +191,10 @@ def _settings(ctx, axis, reference, cluster, ref_frame, threshold, min_group, de
         if name in segments:
             raise SettingsError(f"--segment {name} is given twice")
         segments[name] = {"markers": markers}
-    landmarks_of: dict[str, list[str]] = {}
+    landmarks: dict[str, list[str]] = {}
     for text in landmark or []:
         name, value = _pair(text, "--landmark", "SEGMENT=SELECTION")
-        if segments and name not in segments:
-            raise SettingsError(f"--landmark {text}: no segment '{name}' (segments: "
-                                f"{', '.join(segments)})")  # fmt: skip
-        if not segments and name != "cluster":
-            raise SettingsError(f"--landmark {text}: without --segment the one segment is "
-                                "named 'cluster': --landmark cluster=SELECTION")  # fmt: skip
-        landmarks_of.setdefault(name, []).append(value)
+        landmarks.setdefault(name, []).append(value)
     for text in joint or []:
         name, value = _pair(text, "--joint", "NAME=PROXIMAL:DISTAL[:SEQUENCE]")
         parts = value.split(":")
@@ -215,13 +209,10 @@ def _settings(ctx, axis, reference, cluster, ref_frame, threshold, min_group, de
             if name not in segments:
                 raise SettingsError(f"--reference {text}: no segment '{name}' (segments: "
                                     f"{', '.join(segments)})")  # fmt: skip
-            if "reference" in segments[name]:
+            if segments[name].get("reference"):
                 raise SettingsError(f"--reference: segment {name}'s truth markers are given "
                                     "twice")  # fmt: skip
             segments[name]["reference"] = value
-        for name, values in landmarks_of.items():
-            earlier = [segments[name]["landmarks"]] if "landmarks" in segments[name] else []
-            segments[name]["landmarks"] = ",".join(earlier + values)
         ref, given = None, False
     else:
         if len(references) > 1:
@@ -231,15 +222,11 @@ def _settings(ctx, axis, reference, cluster, ref_frame, threshold, min_group, de
         ref = references[0] if references else DEFAULT_REFERENCE
         given = bool(references)
         ref = None if ref.strip().lower() == "none" else ref
-    return Settings(
-        axis=axis, reference=ref, cluster=cluster, ref_frame=ref_frame, threshold=threshold,
-        min_group=min_group, deformable_strain=deformable, reference_given=given,
-        segments=tuple(Segment(name, s["markers"], s.get("landmarks"), s.get("reference"))
-                       for name, s in segments.items()),
-        landmarks=",".join(landmarks_of["cluster"]) if "cluster" in landmarks_of and not segments
-        else None,
-        joints=tuple(Joint(name, p, d, *([seq] if seq else [])) for name, p, d, seq in joints),
-        pose_method=pose_method, static_frames=static_frames,
+    return Settings.assemble(
+        segments=segments, landmarks=landmarks, joints=joints, axis=axis, reference=ref,
+        cluster=cluster, ref_frame=ref_frame, threshold=threshold, min_group=min_group,
+        deformable_strain=deformable, reference_given=given, pose_method=pose_method,
+        static_frames=static_frames,
     )  # fmt: skip
 
 

@@ -6,8 +6,9 @@ No printing and no paths are chosen here; :mod:`tcpe_cli.output` writes what thi
 from __future__ import annotations
 
 import re
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -206,6 +207,48 @@ class Settings:
             check_sequence(joint.sequence, f"--joint {joint.name}")
             if [j.name for j in self.joints].count(joint.name) > 1:
                 raise SettingsError(f"--joint {joint.name} is given twice")
+
+    @classmethod
+    def assemble(cls, *, segments: Mapping[str, Mapping[str, str | None]] | None = None,
+                 landmarks: Mapping[str, Sequence[str]] | None = None,
+                 joints: Sequence[tuple[str, str, str, str | None]] = (),
+                 **fields: Any) -> Settings:  # fmt: skip
+        """Settings from what the command line's and the Python API's options are made into.
+
+        Parameters
+        ----------
+        segments : name -> {'markers': selection, 'landmarks': selection or None, 'reference':
+            selection or None}, in order; none for the one segment of ``fields['cluster']``.
+        landmarks : segment -> more landmark selections, added to the segment's own ('cluster'
+            without segments).
+        joints : (name, proximal, distal, sequence or None for the default), in order.
+        fields : the other fields of Settings.
+
+        Raises
+        ------
+        SettingsError : a landmark of no segment, and what :class:`Settings` refuses.
+        """
+        segments = {name: dict(spec) for name, spec in (segments or {}).items()}
+        names = list(segments) or [CLUSTER_SEGMENT]
+        cluster_landmarks = None
+        for name, values in (landmarks or {}).items():
+            if name not in names:
+                hint = ("" if segments else
+                        f": without segments the one segment is named '{CLUSTER_SEGMENT}'")  # fmt: skip
+                raise SettingsError(f"--landmark {name}=...: no segment '{name}' (segments: "
+                                    f"{', '.join(names)}){hint}")  # fmt: skip
+            if not segments:
+                cluster_landmarks = ",".join(values)
+                continue
+            earlier = [segments[name]["landmarks"]] if segments[name].get("landmarks") else []
+            segments[name]["landmarks"] = ",".join(earlier + list(values))
+        return cls(
+            **fields, landmarks=cluster_landmarks,
+            segments=tuple(Segment(name, spec.get("markers"), spec.get("landmarks"),
+                                   spec.get("reference")) for name, spec in segments.items()),
+            joints=tuple(Joint(name, proximal, distal, *([seq] if seq else []))
+                         for name, proximal, distal, seq in joints),
+        )  # fmt: skip
 
     def segment_list(self) -> tuple[Segment, ...]:
         """The segments to analyse: ``segments``, or the one segment of ``cluster``."""

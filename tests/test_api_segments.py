@@ -130,7 +130,7 @@ def test_api_settings_errors_are_the_commands():
     with pytest.raises(tcpe_cli.SettingsError, match="no segment 'femur'"):
         tcpe_cli.analyse(MOTION, segments={"thigh": THIGH, "shank": SHANK},
                          joints={"knee": "femur:shank"})  # fmt: skip
-    with pytest.raises(tcpe_cli.SettingsError, match="landmarks: no segment"):
+    with pytest.raises(tcpe_cli.SettingsError, match="--landmark shank=...: no segment .shank."):
         tcpe_cli.analyse(MOTION, segments={"thigh": THIGH}, landmarks={"shank": "LANK"})
     with pytest.raises(tcpe_cli.SelectionError, match="LF09"):
         tcpe_cli.analyse(MOTION, segments={"thigh": ["LF01", "LF02", "LF09"]}, static=STATIC)
