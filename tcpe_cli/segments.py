@@ -127,7 +127,9 @@ def parse_frame_range(text: str, option: str = "--static-frames") -> slice:
 
 def _static_indices(static: Trial, markers: Sequence[str], option: str) -> list[int]:
     """The static's marker indices of the labels, matched as :func:`parse_selection` does
-    (exactly, else by the bare name without a 'Subject:' prefix), one label at a time."""
+    (exactly, else by the bare name without a 'Subject:' prefix, whatever the static's prefix:
+    a motion trial's 'Ann:LKNE' is a static's 'LKNE' or 'Ann_static:LKNE'), one label at a
+    time."""
     where = _where(static, option)
     indices = []
     for label in markers:
@@ -139,7 +141,8 @@ def _static_indices(static: Trial, markers: Sequence[str], option: str) -> list[
                 raise SelectionError(f"{where}: no marker '{label}' in this trial")
             indices.append(static.labels.index(label))
             continue
-        indices.extend(parse_selection(label, static.labels, where, others=static.other_points))
+        token = label if label in static.labels else label.rsplit(":", 1)[-1]
+        indices.extend(parse_selection(token, static.labels, where, others=static.other_points))
     return indices
 
 

@@ -30,6 +30,11 @@ def _bare(label: str) -> str:
     return label.rsplit(":", 1)[-1]
 
 
+def _prefix(label: str) -> str:
+    """A label's 'Subject:' prefix, '' for none."""
+    return label.rsplit(":", 1)[0] if ":" in label else ""
+
+
 def _refuse_other_point(token: str, others: Mapping[str, Sequence[str]], option: str) -> None:
     """Raise if `token` names a point that is not a marker (exactly, else by its bare name)."""
     points = [(kind, name) for kind, names in others.items() for name in names]
@@ -50,6 +55,15 @@ def _find_label(token: str, labels: tuple[str, ...], option: str,
     if token in labels:
         return labels.index(token)
     matches = [i for i, lab in enumerate(labels) if _bare(lab) == _bare(token)]
+    prefix = _prefix(token)
+    if prefix:  # 'Ann:LKNE' may be a file's bare 'LKNE', never 'Bob:LKNE': another subject's
+        other = [labels[i] for i in matches if _prefix(labels[i]) not in ("", prefix)]
+        matches = [i for i in matches if _prefix(labels[i]) in ("", prefix)]
+        if not matches and other:
+            raise SelectionError(
+                f"{option}: no marker '{token}' in this trial: its subject prefix is not the "
+                f"file's ({', '.join(other)}); name it as the file does, or without a prefix"
+            )
     if len(matches) == 1:
         return matches[0]
     if len(matches) > 1:

@@ -81,3 +81,18 @@ def test_any_text_is_parsed_or_refused_with_a_selection_error(text):
 def test_selections_round_trip(indices, by_number):
     text = ",".join(f"markers{i + 1}" if by_number else LABELS[i] for i in indices)
     assert parse_selection(text, LABELS) == indices
+
+
+def test_a_prefix_names_its_subject():
+    """'Ann:LKNE' is the file's 'Ann:LKNE' or its bare 'LKNE', never another subject's: a
+    prefix that is not the file's is refused, not guessed."""
+    labels = ("Daphnee:ARMl", "Daphnee:ARMm", "LKNE", "boite:gauche")
+    assert parse_selection("Daphnee:ARMl,ARMm,Ann:LKNE", labels) == [0, 1, 2]
+    with pytest.raises(SelectionError, match="its subject prefix is not the file's"):
+        parse_selection("Foo:ARMl", labels)
+    # a static of another session's subject name is matched by the bare names of the trial's
+    from tcpe_cli.segments import static_reference
+    from tcpe_cli.trial import Trial
+
+    static = Trial(("S2:A", "S2:B"), np.arange(6.0).reshape(1, 2, 3), 100.0)
+    np.testing.assert_array_equal(static_reference(static, ["S1:A", "S1:B"]), static.points[0])
