@@ -21,7 +21,7 @@ from pathlib import Path
 
 from .errors import OutputError
 
-__all__ = ["atomic_path", "check_output_folder", "sha256_of", "write_text_atomic"]
+__all__ = ["atomic_path", "check_output_folder", "sha256_of", "signals_held", "write_text_atomic"]
 
 
 @contextmanager
@@ -137,7 +137,7 @@ class OutputSet:
                                   "or another kind of file; move it away")  # fmt: skip
         # a Ctrl-C or SIGTERM from here on waits until the set has moved and the staging
         # folder is gone (output_set lets it through then)
-        self._held.enter_context(_signals_held())
+        self._held.enter_context(signals_held())
         for p in staged:
             target = self.folder / p.name
             try:
@@ -158,7 +158,7 @@ class OutputSet:
 
 
 @contextmanager
-def _signals_held() -> Iterator[None]:
+def signals_held() -> Iterator[None]:
     """Defer SIGINT and SIGTERM to the end of the block: each one that arrives within is recorded
     and, once the earlier handlers are back, handed to them (Ctrl-C then raises as usual).
 

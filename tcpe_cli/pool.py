@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
+from .files import signals_held
 from .process import Interrupts, exit_on_sigterm
 
 __all__ = ["PoolRun", "run_in_workers"]
@@ -59,9 +60,13 @@ def _worker_main(conn: Connection, lifeline: Connection, work: Callable[..., Any
                 result = work(*args)
             except (KeyboardInterrupt, SystemExit) as interrupt:
                 if hasattr(interrupt, "completed"):  # the task ended before the signal came in
-                    conn.send(interrupt.completed)
+                    with signals_held():
+                        conn.send(interrupt.completed)
                 raise
-            conn.send(result)
+            # a stop that comes while a finished task's result is sent waits until it is sent
+            # whole: cut short, the parent would lose a trial whose outputs are in place
+            with signals_held():
+                conn.send(result)
     except (EOFError, OSError):  # the parent is gone or closed its end: nothing to report to
         pass
 
