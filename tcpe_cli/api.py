@@ -513,9 +513,11 @@ class Result:
                                         self.name)  # fmt: skip
         return out
 
-    def save(self, folder: str | os.PathLike[str], *, plots: bool = True) -> list[Path]:
+    def save(self, folder: str | os.PathLike[str], *, plots: bool = True,
+             triangles: bool = False) -> list[Path]:  # fmt: skip
         """Write what ``tcpe run --out folder`` writes with the same settings (``--no-plots``
-        for ``plots=False``; the static trial and the exports given to :func:`analyse`).
+        for ``plots=False``, ``--triangles`` for ``triangles=True``; the static trial and the
+        exports given to :func:`analyse`).
 
         The file is read and analysed again by the same code as ``tcpe run``
         (:func:`~tcpe_cli.run.process_file`), so the files are the command's.
@@ -524,6 +526,7 @@ class Result:
         ----------
         folder : the output folder (created where missing).
         plots : write the figures and the HTML page too.
+        triangles : write the per-TCPE table ``<stem>.tcpe-triangles.parquet`` too.
 
         Returns
         -------
@@ -555,7 +558,7 @@ class Result:
                 "tcpe_cli.analyse(path, static=path) on the files to save what 'tcpe run' "
                 "writes"
             )
-        options = replace(self._options, plots=plots)
+        options = replace(self._options, plots=plots, triangles=triangles)
         _, report = process_file(self._source, folder, self.trial_result.settings, options)
         known = len(self.report.warnings or [])
         for w in (report.warnings or [])[known:]:  # what saving noticed (outputs removed)
@@ -567,6 +570,7 @@ class Result:
         written += [paths.markers] if self.products.points is not None else []
         written += [paths.joints] if self.products.joints else []
         written += [getattr(paths, e) for e in options.export]
+        written += [paths.triangles] if triangles else []
         if plots:
             written += [*paths.figures.values(), paths.report_html]
         return written

@@ -15,7 +15,7 @@ import numpy as np
 
 from .engine import METHODS
 from .errors import SettingsError
-from .pipeline import Joint, TrialResult
+from .pipeline import POSE_METHODS, Joint, TrialResult
 from .segments import (
     artefact_distance,
     cardan_angles,
@@ -24,6 +24,7 @@ from .segments import (
     reconstruct,
     rms_and_max,
 )
+from .selection import bare_label, subject_prefix
 
 __all__ = [
     "ExportedPoints",
@@ -156,7 +157,7 @@ def pose_summary(tr: TrialResult, points: SegmentPoints) -> dict:
         centroid = tr.selection.configuration.mean(0)
         q_true, t_true = r.quaternions["true"], r.translations["true"]
         errors = {}
-        for m in METHODS[1:]:
+        for m in POSE_METHODS:  # every estimate but the truth
             at_origin = pose_errors(r.quaternions[m], r.translations[m], q_true, t_true)
             at_centroid = pose_errors(r.quaternions[m], r.translations[m], q_true, t_true,
                                       point=centroid)  # fmt: skip
@@ -222,10 +223,11 @@ class ExportedPoints:
         return labels, np.concatenate([points, *added], axis=1)
 
 
-def _subject_prefix(labels: Sequence[str]) -> str:
-    """The 'Subject:' prefix every label of a trial shares, or ''."""
-    prefixes = {label.rsplit(":", 1)[0] + ":" if ":" in label else "" for label in labels}
-    return prefixes.pop() if len(prefixes) == 1 else ""
+def _shared_prefix(labels: Sequence[str]) -> str:
+    """The 'Subject:' prefix (with its colon) every label shares, or ''."""
+    prefixes = {subject_prefix(label) for label in labels}
+    prefix = prefixes.pop() if len(prefixes) == 1 else ""
+    return f"{prefix}:" if prefix else ""
 
 
 def export_points(trial, points: Sequence[SegmentPoints]) -> ExportedPoints:
@@ -252,9 +254,9 @@ def export_points(trial, points: Sequence[SegmentPoints]) -> ExportedPoints:
             else:
                 # a landmark takes its segment's markers' subject ('Daphnee:'), whatever the
                 # static called it: a file may hold several subjects (or a subject and a rig)
-                prefix = _subject_prefix([m for m, kind in zip(p.labels, p.kinds)
+                prefix = _shared_prefix([m for m, kind in zip(p.labels, p.kinds)
                                           if kind == "marker"])  # fmt: skip
-                landmarks.append((prefix, label.rsplit(":", 1)[-1], p.segment,
+                landmarks.append((prefix, bare_label(label), p.segment,
                                   p.reconstructed[:, k]))  # fmt: skip
     taken = set(trial.labels)
     names = [prefix + name for prefix, name, _, _ in landmarks]

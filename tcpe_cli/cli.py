@@ -175,7 +175,7 @@ def _segments_file(path: Path) -> tuple[dict, list]:
     return segments, joints
 
 
-def _settings(ctx, axis, reference, cluster, ref_frame, threshold, min_group, deformable,
+def _settings(axis, reference, cluster, ref_frame, threshold, min_group, deformable,
               segment=None, segments_file=None, landmark=None, joint=None, pose_method="combined",
               static_frames=None):  # fmt: skip
     from .pipeline import DEFAULT_REFERENCE, Settings
@@ -285,7 +285,6 @@ def info(file: Annotated[Path, typer.Argument(help="A .c3d or .csv trial.")],
 
 @app.command()
 def run(
-    ctx: typer.Context,
     file: Annotated[Path, typer.Argument(help="A .c3d or .csv trial.")],
     axis: AxisOpt = None,
     reference: ReferenceOpt = None,
@@ -320,7 +319,7 @@ def run(
     with start_reading(file, parse_timeout=parse_timeout) as reading, _about(file):
         from .run import RunOptions, process_file
 
-        settings = _settings(ctx, axis, reference, cluster, ref_frame, threshold, min_group,
+        settings = _settings(axis, reference, cluster, ref_frame, threshold, min_group,
                              deformable_strain, segment, segments, landmark, joint, pose_method,
                              static_frames)  # fmt: skip
         options = RunOptions(plots, parse_timeout, threads, triangles, static, _exports(export))
@@ -446,7 +445,6 @@ def _print_report(report) -> None:
 
 @app.command()
 def batch(
-    ctx: typer.Context,
     paths: Annotated[list[Path], typer.Argument(help="Trial files and folders (searched recursively; below a folder, hidden files and folders, named '.*', are skipped).")],
     jobs: Annotated[int | None, typer.Option("--jobs", "-j", help="Worker processes (default: all cores).")] = None,
     axis: AxisOpt = None,
@@ -481,7 +479,7 @@ def batch(
     from .batching import BatchInterrupted, run_batch
     from .run import RunOptions
 
-    settings = _settings(ctx, axis, reference, cluster, ref_frame, threshold, min_group,
+    settings = _settings(axis, reference, cluster, ref_frame, threshold, min_group,
                          deformable_strain, segment, segments, landmark, joint, pose_method,
                          static_frames)  # fmt: skip
     options = RunOptions(plots, parse_timeout, threads, triangles, static, _exports(export))

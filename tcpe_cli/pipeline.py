@@ -22,10 +22,10 @@ from .segments import (
     DEFAULT_SEQUENCE,
     check_sequence,
     parse_frame_range,
-    static_frames,
+    static_posture,
     static_reference,
 )
-from .selection import parse_axis, parse_selection
+from .selection import label_matches, parse_axis, parse_selection
 from .trial import Trial
 
 #: The default cluster (every marker not in the reference) is refused above this many markers.
@@ -320,11 +320,9 @@ def _options(segment: Segment) -> dict[str, str]:
 
 
 def _match(labels: Sequence[str], label: str) -> int | None:
-    """The index of a label in a trial, exactly or by the name after a 'Subject:' prefix."""
-    if label in labels:
-        return labels.index(label)
-    bare = label.rsplit(":", 1)[-1]
-    found = [i for i, other in enumerate(labels) if other.rsplit(":", 1)[-1] == bare]
+    """The index of a label in a trial, as a selection finds it; None where it is not there
+    (or is ambiguous)."""
+    found, _ = label_matches(label, labels)
     return found[0] if len(found) == 1 else None
 
 
@@ -444,8 +442,7 @@ def _static_selection(trial, settings, segment, static, cluster, reference, axis
     labels = trial.labels
     frames = None if settings.static_frames is None else parse_frame_range(settings.static_frames)
     names = [labels[i] for i in cluster] + list(landmarks)
-    used = static_frames(static, names, frames=frames, name=segment.name)
-    X = static_reference(static, names, frames=frames, name=segment.name)
+    X, used = static_posture(static, names, frames=frames, name=segment.name)
     Y = None
     if reference:
         Y = static_reference(static, [labels[i] for i in reference], frames=frames,

@@ -170,7 +170,7 @@ def process_file(
     done = None
     try:
         with output_set(out) as outputs:
-            done = _write_set(outputs, out, stem, analyses, metadata, options, progress)
+            done = _write_set(outputs, out, stem, analyses, metadata, options, progress, poses)
     except (KeyboardInterrupt, SystemExit) as interrupt:
         # a signal held back while the set moved into place arrives once it is there: the
         # trial is complete, and its caller (a batch worker) can still report it
@@ -310,7 +310,7 @@ def trial_products(results: list[TrialResult], metadata: dict, stem: str, *,
     Parameters
     ----------
     results : each segment's TrialResult.
-    metadata : the tables' metadata (:func:`_metadata`).
+    metadata : the tables' metadata (:func:`trial_metadata`).
     stem : the trial's name in its report.
     poses : reconstruct the markers and landmarks (and the joints): :func:`poses_asked`.
     """
@@ -389,10 +389,10 @@ def _write_products(products: TrialProducts, staged: OutputPaths, final: OutputP
 
 def _write_set(
     outputs: OutputSet, out: Path, stem: str, analyses: tuple[Analysis, ...], metadata: dict,
-    options: RunOptions, progress: RunProgress | None,
+    options: RunOptions, progress: RunProgress | None, poses: bool,
 ) -> tuple[TrialErrors, Report]:  # fmt: skip
-    """Run the engine on every segment and write every output of the trial into ``outputs``;
-    then commit it."""
+    """Run the engine on every segment and write every output of the trial into ``outputs``
+    (with ``poses``, the reconstructed points: :func:`poses_asked`); then commit it."""
     settings = analyses[0].settings
     names = [a.selection.segment for a in analyses] if settings.segments else None
     staged = output_paths(outputs.stage, stem, names, bool(settings.joints))
@@ -405,7 +405,6 @@ def _write_set(
                                    len(analyses))  # fmt: skip
         results.append(tr)
         summaries.append(summary)
-    poses = poses_asked(settings, static=options.static is not None, export=bool(options.export))
     products = trial_products(results, metadata, stem, poses=poses)
     written = _write_products(products, staged, final, options)
     written += [final.report_md, final.report_json]

@@ -40,12 +40,11 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from .engine.poses import translation
 from .engine.rotations import matrix_from_quat, quat_canonical, quat_multiply
 from .errors import SelectionError, SettingsError
-from .selection import parse_selection
+from .selection import bare_label, parse_selection
 from .trial import Trial
 
 __all__ = [
@@ -63,6 +62,7 @@ __all__ = [
     "reconstruct",
     "rms_and_max",
     "static_frames",
+    "static_posture",
     "static_reference",
     "translation",
 ]
@@ -141,7 +141,7 @@ def _static_indices(static: Trial, markers: Sequence[str], option: str) -> list[
                 raise SelectionError(f"{where}: no marker '{label}' in this trial")
             indices.append(static.labels.index(label))
             continue
-        token = label if label in static.labels else label.rsplit(":", 1)[-1]
+        token = label if label in static.labels else bare_label(label)
         indices.extend(parse_selection(token, static.labels, where, others=static.other_points))
     return indices
 
@@ -288,9 +288,26 @@ def static_reference(
     ...
     tcpe_cli.errors.SelectionError: --static: no marker 'HIP' in this trial...
     """
+    return static_posture(static, markers, frames=frames, name=name, option=option)[0]
+
+
+def static_posture(
+    static: Trial,
+    markers: Sequence[str],
+    *,
+    frames: slice | None = None,
+    name: str | None = None,
+    option: str = "--static",
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`static_reference` and the frames it is the mean of (:func:`static_frames`).
+
+    Returns
+    -------
+    (n_markers, 3) ndarray, mm, and (n,) int ndarray of file frame numbers.
+    """
     used = static_frames(static, markers, frames=frames, name=name, option=option)
     indices = _static_indices(static, markers, option)
-    return static.points[used - static.first_frame][:, indices].mean(0)
+    return static.points[used - static.first_frame][:, indices].mean(0), used
 
 
 # --------------------------------------------------------------------------- poses
@@ -525,6 +542,8 @@ def cardan_angles(
     angles = np.full(q.shape[:-1] + (3,), np.nan)
     ok = np.isfinite(q).all(-1) & (np.abs(q).sum(-1) > 0)
     if ok.any():
+        from scipy.spatial.transform import Rotation  # 0.3 s to import: only runs with joints
+
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="Gimbal lock detected", category=UserWarning)
             rotation = Rotation.from_quat(q[ok][:, [1, 2, 3, 0]])  # scipy is scalar last

@@ -26,20 +26,52 @@ _VECTOR = re.compile(rf"^\s*({_NUMBER})\s*,\s*({_NUMBER})\s*,\s*({_NUMBER})\s*$"
 _NUMBERS = re.compile(rf"^\s*{_NUMBER}\s*(?:,\s*{_NUMBER}\s*)*$")
 
 
-def _bare(label: str) -> str:
+def bare_label(label: str) -> str:
+    """A label without its 'Subject:' prefix.
+
+    Examples
+    --------
+    >>> bare_label("Ann:LKNE"), bare_label("LKNE")
+    ('LKNE', 'LKNE')
+    """
     return label.rsplit(":", 1)[-1]
 
 
-def _prefix(label: str) -> str:
-    """A label's 'Subject:' prefix, '' for none."""
+def subject_prefix(label: str) -> str:
+    """A label's 'Subject:' prefix, without its colon; '' for none."""
     return label.rsplit(":", 1)[0] if ":" in label else ""
+
+
+def label_matches(token: str, labels: Sequence[str]) -> tuple[list[int], list[str]]:
+    """Where a label is among a trial's, as a selection finds it: exactly; else by its bare name
+    among the labels of its own subject prefix or of none ('Ann:LKNE' may be a file's 'LKNE',
+    never 'Bob:LKNE').
+
+    Returns
+    -------
+    The indices that match (one, none, or several where ambiguous), and the labels of another
+    subject that matched by the bare name alone.
+
+    Examples
+    --------
+    >>> label_matches("Ann:LKNE", ["LKNE", "Bob:LKNE", "Ann:LANK"])
+    ([0], ['Bob:LKNE'])
+    """
+    if token in labels:
+        return [list(labels).index(token)], []
+    matches = [i for i, lab in enumerate(labels) if bare_label(lab) == bare_label(token)]
+    prefix = subject_prefix(token)
+    if not prefix:
+        return matches, []
+    other = [labels[i] for i in matches if subject_prefix(labels[i]) not in ("", prefix)]
+    return [i for i in matches if subject_prefix(labels[i]) in ("", prefix)], other
 
 
 def _refuse_other_point(token: str, others: Mapping[str, Sequence[str]], option: str) -> None:
     """Raise if `token` names a point that is not a marker (exactly, else by its bare name)."""
     points = [(kind, name) for kind, names in others.items() for name in names]
     hits = [p for p in points if p[1] == token]
-    hits = hits or [p for p in points if _bare(p[1]) == _bare(token)]
+    hits = hits or [p for p in points if bare_label(p[1]) == bare_label(token)]
     if hits:
         kind, name = hits[0]
         what = POINT_KINDS.get(kind, kind)
@@ -52,18 +84,12 @@ def _refuse_other_point(token: str, others: Mapping[str, Sequence[str]], option:
 
 def _find_label(token: str, labels: tuple[str, ...], option: str,
                 others: Mapping[str, Sequence[str]]) -> int:  # fmt: skip
-    if token in labels:
-        return labels.index(token)
-    matches = [i for i, lab in enumerate(labels) if _bare(lab) == _bare(token)]
-    prefix = _prefix(token)
-    if prefix:  # 'Ann:LKNE' may be a file's bare 'LKNE', never 'Bob:LKNE': another subject's
-        other = [labels[i] for i in matches if _prefix(labels[i]) not in ("", prefix)]
-        matches = [i for i in matches if _prefix(labels[i]) in ("", prefix)]
-        if not matches and other:
-            raise SelectionError(
-                f"{option}: no marker '{token}' in this trial: its subject prefix is not the "
-                f"file's ({', '.join(other)}); name it as the file does, or without a prefix"
-            )
+    matches, other = label_matches(token, labels)
+    if not matches and other:
+        raise SelectionError(
+            f"{option}: no marker '{token}' in this trial: its subject prefix is not the "
+            f"file's ({', '.join(other)}); name it as the file does, or without a prefix"
+        )
     if len(matches) == 1:
         return matches[0]
     if len(matches) > 1:
@@ -71,7 +97,7 @@ def _find_label(token: str, labels: tuple[str, ...], option: str,
         raise SelectionError(f"{option}: marker '{token}' is ambiguous: it matches {names}")
     _refuse_other_point(token, others, option)
     close = difflib.get_close_matches(token, labels, n=3, cutoff=0.6)
-    close += [c for c in difflib.get_close_matches(_bare(token), [_bare(s) for s in labels])
+    close += [c for c in difflib.get_close_matches(bare_label(token), [bare_label(s) for s in labels])
               if c not in close]  # fmt: skip
     hint = f" Did you mean {', '.join(close[:3])}?" if close else ""
     raise SelectionError(
@@ -177,7 +203,7 @@ def parse_axis(text: str, labels: tuple[str, ...] | list[str], *,
             raise SelectionError(f"--axis: the vector '{text}' has no direction")
         return v / norm, []
     tokens = [t.strip() for t in text.split(",")]
-    if _NUMBERS.match(text) and not all(t in labels or t in map(_bare, labels) for t in tokens):
+    if _NUMBERS.match(text) and not all(t in labels or t in map(bare_label, labels) for t in tokens):
         raise SelectionError(
             f"--axis: a vector needs three components x,y,z (as '0,1,0'), got {len(tokens)} in "
             f"'{text}'; or give two markers, or a lab axis x, y or z"

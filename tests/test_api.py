@@ -145,6 +145,16 @@ def test_save_writes_what_tcpe_run_writes(result, cli_out, tmp_path):
         assert (tmp_path / "saved" / name).read_bytes() == (cli_out / name).read_bytes()
 
 
+def test_save_with_triangles_writes_the_per_tcpe_table_as_tcpe_run_does(result, tmp_path):
+    paths = result.save(tmp_path / "saved", plots=False, triangles=True)
+    tcpe("run", result._source, "--no-plots", "--triangles", "--out", tmp_path / "cli")
+    assert sorted(p.name for p in paths) == sorted(p.name for p in (tmp_path / "cli").iterdir())
+    name = "pendulum_trial1.tcpe-triangles.parquet"
+    saved, written = (pq.read_table(tmp_path / d / name).to_pandas() for d in ("saved", "cli"))
+    assert saved.equals(written) and len(saved) == 35 * len(result.frames)
+    assert saved.equals(result.triangles().astype({"tcpe": saved["tcpe"].dtype}))
+
+
 def test_save_with_plots_and_figures(result, tmp_path):
     paths = result.save(tmp_path, plots=True)
     assert all(p.is_file() for p in paths)

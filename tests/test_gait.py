@@ -910,3 +910,30 @@ def test_frames_without_a_pose_where_markers_were_measured_are_said(tmp_path):
                     "--out", tmp_path)  # fmt: skip
     assert result.exit_code == 0, result.output
     assert "frames with markers measured have no combined pose" in result.output
+
+
+def test_the_one_segment_form_takes_landmarks_and_a_static(tmp_path):
+    """--cluster is the one segment 'cluster': --landmark cluster=... and --static work on it,
+    and its per-frame table keeps the columns of a run without segments (no segment column)."""
+    result = invoke("run", LHIP, "--cluster", ",".join(SHANK), "--reference", "none", "--axis", "y",
+                    "--landmark", "cluster=LANK", "--static", STATIC, "--no-plots", "--out",
+                    tmp_path)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    frames = table(tmp_path / f"{LHIP.stem}.tcpe.parquet")
+    assert "segment" not in frames.columns and len(frames) == read_quietly(LHIP).n_frames
+    markers = table(tmp_path / f"{LHIP.stem}.tcpe-markers.parquet")
+    lank = markers[markers["point"] == "LANK"]
+    assert set(lank["kind"]) == {"landmark"} and set(lank["segment"]) == {"cluster"}
+    assert 0.5 < lank["distance_mm"].median() < 20.0  # a worn malleolus marker, from the shank
+    wrong = invoke("run", LHIP, "--cluster", ",".join(SHANK), "--landmark", "shank=LANK",
+                   "--no-plots", "--out", tmp_path / "wrong")  # fmt: skip
+    assert wrong.exit_code == 2 and "named 'cluster'" in wrong.output
+
+
+def test_the_20_marker_limit_applies_per_segment(tmp_path):
+    trial = read_quietly(LHIP)
+    markers = [lab for k, lab in enumerate(trial.labels) if not trial.missing[:, k].all()]
+    result = invoke("run", LHIP, "--segment", "body=" + ",".join(markers[:21]), "--no-plots",
+                    "--out", tmp_path)  # fmt: skip
+    assert result.exit_code == 2, result.output
+    assert "--segment body: the segment has 21 markers (1,330 TCPEs), more than 20" in result.output

@@ -161,7 +161,8 @@ def test_a_terminal_without_the_en_dash_gets_plain_tables(trial, tmp_path):
 
 def test_a_run_on_a_c3d_imports_neither_pandas_nor_matplotlib_nor_ezc3d(trial, tmp_path):
     """What a command does not use it does not import: pandas parses CSV only, matplotlib
-    draws figures only (each costs 0.2-0.3 s of a run), ezc3d parses in the child process."""
+    draws figures only, scipy turns joint rotations into angles only (each costs 0.2-0.3 s of
+    a run), ezc3d parses in the child process."""
     import json
     import subprocess
     import sys
@@ -175,7 +176,7 @@ def test_a_run_on_a_c3d_imports_neither_pandas_nor_matplotlib_nor_ezc3d(trial, t
             "except SystemExit:\n"
             "    pass\n"
             "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules} & "
-            "{'pandas', 'matplotlib', 'ezc3d'})))\n")  # fmt: skip
+            "{'pandas', 'matplotlib', 'ezc3d', 'scipy'})))\n")  # fmt: skip
     done = subprocess.run([sys.executable, "-c", code, str(trial), str(tmp_path)],
                           capture_output=True, text=True, timeout=120, check=False)  # fmt: skip
     assert done.returncode == 0, done.stderr

@@ -121,11 +121,11 @@ def translations(points: np.ndarray, reference: np.ndarray, quaternions: dict[st
     visible = _visible(points, reference)
     x0 = np.where(visible[..., None], points, 0.0)
     X0 = np.where(np.isfinite(reference), reference, 0.0)
-    centroids: dict[int, tuple] = {}
+    centroids: dict[str | None, tuple] = {}  # by estimate; None: every visible marker
     out = {}
     for name, q in quaternions.items():
         mask = used.get(name)
-        key = id(mask)
+        key = None if mask is None else name
         if key not in centroids:
             counted = visible if mask is None else visible & mask
             n = counted.sum(-1)

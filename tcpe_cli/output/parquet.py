@@ -154,13 +154,11 @@ def segments_frame_table(trs: Sequence[TrialResult], metadata: dict | None = Non
     for tr in trs:
         table = frame_table(tr).replace_schema_metadata(None)
         k = table.schema.get_field_index("deformable")
-        table = table.cast(table.schema.set(k, table.schema.field(k).remove_metadata()))
-        name = _arrow_strings([tr.selection.segment])
-        index = pa.array(np.zeros(table.num_rows, dtype=np.int32))
-        segment = pa.DictionaryArray.from_arrays(index, name)
-        tables.append(table.add_column(2, "segment", segment))
-    table = pa.concat_tables(tables, promote_options="permissive").combine_chunks()
-    table = table.set_column(2, "segment", table.column("segment").unify_dictionaries())
+        tables.append(table.cast(table.schema.set(k, table.schema.field(k).remove_metadata())))
+    table = pa.concat_tables(tables).combine_chunks()
+    codes = np.repeat(np.arange(len(trs)), [t.num_rows for t in tables])
+    table = table.add_column(2, "segment",
+                             _repeat_strings([tr.selection.segment for tr in trs], codes))  # fmt: skip
     if metadata is not None:
         table = table.replace_schema_metadata({METADATA_KEY: json.dumps(metadata)})
     return table
