@@ -74,14 +74,18 @@ def machine() -> str:
                 break
     except OSError:
         pass
-    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, "
-            f"numpy {np.__version__}, {platform.system()} {platform.machine()}")  # fmt: skip
+    return (
+        f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+        f"numpy {np.__version__}, {platform.system()} {platform.machine()}"
+    )
 
 
 def bench_engine(scale: float, repeat: int) -> None:
     threads = available_cores()
-    print(f"| markers | TCPEs | frames | engine frames/s, 1 thread | engine frames/s, {threads} "
-          "threads | reference frames/s | speed-up | target frames/s | met |")
+    print(
+        f"| markers | TCPEs | frames | engine frames/s, 1 thread | engine frames/s, {threads} "
+        "threads | reference frames/s | speed-up | target frames/s | met |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     for n, frames, ref_frames, target in CASES:
         frames = max(10, int(frames * scale))
@@ -89,14 +93,19 @@ def bench_engine(scale: float, repeat: int) -> None:
         fps = {}
         for t in (1, threads):
             settings = EngineSettings(threads=t)
-            fps[t] = frames / best_of(partial(
-                analyse_cluster, x, X, axis, true_points=y, true_reference=Y, settings=settings
-            ), repeat)  # fmt: skip
+            fps[t] = frames / best_of(
+                partial(
+                    analyse_cluster, x, X, axis, true_points=y, true_reference=Y, settings=settings
+                ),
+                repeat,
+            )
         t_ref = best_of(partial(reference_frames, x[:ref_frames], X, axis, y, Y), 1)
         ref_fps, best = ref_frames / t_ref, fps[threads]
-        print(f"| {n} | {n * (n - 1) * (n - 2) // 6} | {frames} | {fps[1]:,.0f} | {best:,.0f} "
-              f"| {ref_fps:.3g} | {best / ref_fps:,.0f}x | {target:,} "
-              f"| {'yes' if best >= target else 'no'} |")
+        print(
+            f"| {n} | {n * (n - 1) * (n - 2) // 6} | {frames} | {fps[1]:,.0f} | {best:,.0f} "
+            f"| {ref_fps:.3g} | {best / ref_fps:,.0f}x | {target:,} "
+            f"| {'yes' if best >= target else 'no'} |"
+        )
 
 
 def bench_batch(sample: Path) -> None:
@@ -112,8 +121,10 @@ def bench_batch(sample: Path) -> None:
             t0 = time.perf_counter()
             run_batch([sample], Settings(), out=out, jobs=jobs, options=RunOptions(plots=False))
             dt = time.perf_counter() - t0
-        print(f"| sample_data, {jobs} worker{'s' if jobs > 1 else ''} | {n} | {dt:.2f} "
-              f"| {n / dt:.2f} |")
+        print(
+            f"| sample_data, {jobs} worker{'s' if jobs > 1 else ''} | {n} | {dt:.2f} "
+            f"| {n / dt:.2f} |"
+        )
 
 
 def main() -> None:

@@ -124,12 +124,19 @@ def trial(folder: Path, n_soft: int, n_frames: int = long_trial.FRAMES) -> Path:
 
 def timed(command: list[str]) -> float:
     t0 = time.perf_counter()
-    done = subprocess.run(command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                          stderr=subprocess.PIPE, check=False)  # fmt: skip
+    done = subprocess.run(
+        command,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        check=False,
+    )
     seconds = time.perf_counter() - t0
     if done.returncode != 0:
-        raise SystemExit(f"failed ({done.returncode}): {' '.join(command)}\n"
-                         f"{done.stderr.decode(errors='replace')[-2000:]}")  # fmt: skip
+        raise SystemExit(
+            f"failed ({done.returncode}): {' '.join(command)}\n"
+            f"{done.stderr.decode(errors='replace')[-2000:]}"
+        )
     return seconds
 
 
@@ -151,8 +158,13 @@ def folder_bytes(folder: Path) -> tuple[int, int]:
 
 def has_triangles_option() -> bool:
     """Whether this tcpe writes the per-TCPE table only when asked (``--triangles``)."""
-    done = subprocess.run([str(TCPE), "run", "--help"], capture_output=True, text=True,
-                          check=False, env={**os.environ, "COLUMNS": "200"})  # fmt: skip
+    done = subprocess.run(
+        [str(TCPE), "run", "--help"],
+        capture_output=True,
+        text=True,
+        check=False,
+        env={**os.environ, "COLUMNS": "200"},
+    )
     return "--triangles" in done.stdout
 
 
@@ -160,11 +172,16 @@ def measure(row: Row, repeat: int, estimate: bool, scratch: Path, triangles_opt:
     """Time the row's trial: tcpe and the straightforward script alternately, then tcpe with
     plots once (and with --triangles once where that option exists, for the per-TCPE table's
     size); ``estimate``: the straightforward script on SHORT_FRAMES and on 1 frame."""
-    what = (f"{repeat} x straightforward on {SHORT_FRAMES} and on 1 frame" if estimate
-            else f"{repeat} x straightforward")  # fmt: skip
-    print(f"timing {row.trial.name} ({row.markers} markers): {repeat} x tcpe run, {what}, "
-          f"1 x tcpe run with plots{', 1 x with --triangles' * triangles_opt}",
-          file=sys.stderr)  # fmt: skip
+    what = (
+        f"{repeat} x straightforward on {SHORT_FRAMES} and on 1 frame"
+        if estimate
+        else f"{repeat} x straightforward"
+    )
+    print(
+        f"timing {row.trial.name} ({row.markers} markers): {repeat} x tcpe run, {what}, "
+        f"1 x tcpe run with plots{', 1 x with --triangles' * triangles_opt}",
+        file=sys.stderr,
+    )
     for k in range(repeat):
         out = scratch / f"tcpe-{k}"
         row.tcpe.append(timed(tcpe_command(row.trial, out)))

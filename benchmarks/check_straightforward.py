@@ -30,10 +30,22 @@ def compare(trial: Path) -> bool:
     """Print the table of differences for one trial; True if every angle agrees."""
     with tempfile.TemporaryDirectory(prefix="tcpe-check-") as tmp:
         out = Path(tmp)
-        subprocess.run([str(TCPE), "run", str(trial), "--no-plots", "--out", str(out / "tcpe")],
-                       check=True, stdout=subprocess.DEVNULL)  # fmt: skip
-        subprocess.run([sys.executable, str(HERE / "straightforward.py"), str(trial), "--out",
-                        str(out / "sf"), "--quiet"], check=True)  # fmt: skip
+        subprocess.run(
+            [str(TCPE), "run", str(trial), "--no-plots", "--out", str(out / "tcpe")],
+            check=True,
+            stdout=subprocess.DEVNULL,
+        )
+        subprocess.run(
+            [
+                sys.executable,
+                str(HERE / "straightforward.py"),
+                str(trial),
+                "--out",
+                str(out / "sf"),
+                "--quiet",
+            ],
+            check=True,
+        )
         a = pq.read_table(out / "tcpe" / f"{trial.stem}.tcpe.parquet")
         b = pq.read_table(out / "sf" / f"{trial.stem}.straightforward.parquet")
     if a.column_names != b.column_names or a.num_rows != b.num_rows:
@@ -55,8 +67,12 @@ def compare(trial: Path) -> bool:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("trials", type=Path, nargs="*",
-                        default=[HERE.parent / "sample_data" / "pendulum_trial1.c3d"])  # fmt: skip
+    parser.add_argument(
+        "trials",
+        type=Path,
+        nargs="*",
+        default=[HERE.parent / "sample_data" / "pendulum_trial1.c3d"],
+    )
     args = parser.parse_args(argv)
     results = [compare(t) for t in args.trials]
     sys.exit(0 if all(results) else 1)

@@ -114,8 +114,9 @@ def _cycles(n_frames: int, tile: bool) -> int:
     return TILE_CYCLES if tile else math.ceil(n_frames / (1.35 * RATE)) + 3
 
 
-def long_trial(n_soft: int = 7, *, n_frames: int = FRAMES, seed: int = SEED,
-               tile: bool = False) -> Trial:  # fmt: skip
+def long_trial(
+    n_soft: int = 7, *, n_frames: int = FRAMES, seed: int = SEED, tile: bool = False
+) -> Trial:
     """The benchmark trial with ``n_soft`` (7 or more) cluster markers, ``n_frames`` frames.
 
     Labels AXIS1, AXIS2, ROD1, ROD2, SOFT1 ... SOFT<n_soft>; points in mm; rate 120 Hz; first
@@ -151,8 +152,9 @@ def long_trial(n_soft: int = 7, *, n_frames: int = FRAMES, seed: int = SEED,
     return Trial(labels, points, RATE, first_frame=1)
 
 
-def write_long_trial(folder: str | Path, n_soft: int = 7, *, n_frames: int = FRAMES,
-                     tile: bool = False) -> Path:  # fmt: skip
+def write_long_trial(
+    folder: str | Path, n_soft: int = 7, *, n_frames: int = FRAMES, tile: bool = False
+) -> Path:
     """Write ``long_trial(...)`` as ``folder/trial_name(...)``; return the path."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

@@ -109,8 +109,10 @@ def log_so3(R):
     theta = np.arccos(cos)
     sin = np.sin(theta)
     factor = np.where(sin > 1e-12, theta / (2 * np.where(sin > 1e-12, sin, 1.0)), 0.5)
-    w = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
-                  R[..., 1, 0] - R[..., 0, 1]], axis=-1)  # fmt: skip
+    w = np.stack(
+        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]],
+        axis=-1,
+    )
     return factor[..., None] * w
 
 
@@ -184,8 +186,11 @@ def deformation_gradients(x, X):
     sqrt_D = np.linalg.norm(N, axis=-1, keepdims=True)
     D3 = N / sqrt_D
     Dup1, Dup2 = np.cross(D2, D3) / sqrt_D, np.cross(D3, D1) / sqrt_D
-    return (np.einsum("...i,...j->...ij", d1, Dup1) + np.einsum("...i,...j->...ij", d2, Dup2)
-            + np.einsum("...i,...j->...ij", d3, D3))  # fmt: skip
+    return (
+        np.einsum("...i,...j->...ij", d1, Dup1)
+        + np.einsum("...i,...j->...ij", d2, Dup2)
+        + np.einsum("...i,...j->...ij", d3, D3)
+    )
 
 
 def normalise(v):
@@ -228,8 +233,12 @@ def analyse_block(x, X, y, Y, a3, triangles):
     dphi_norm = dphi.sum(-1) / (T - 1)  # (f, T), rad
     N_E, N_dphi = normalise(E_norm), normalise(dphi_norm)
     N_combined = (N_E + N_dphi) / 2
-    members = {"all": np.ones_like(N_E, dtype=bool), "combined": group(N_combined),
-               "E": group(N_E), "dphi": group(N_dphi)}  # fmt: skip
+    members = {
+        "all": np.ones_like(N_E, dtype=bool),
+        "combined": group(N_combined),
+        "E": group(N_E),
+        "dphi": group(N_dphi),
+    }
     rotations = {g: karcher_mean(R, members[g]) for g in GROUPS}
     F_bar, F_hat = least_squares(x, X)
     rotations["HD"] = nearest_rotation(F_bar)
@@ -271,10 +280,14 @@ def run(path: Path, out: Path, block: int | None = None, frames: int | None = No
     X, Y = x[0], y[0]
     triangles = np.array(list(combinations(range(len(cluster)), 3)))
     block = block or max(1, BLOCK_ENTRIES // len(triangles) ** 2)
-    blocks = [analyse_block(x[s:s + block], X, y[s:s + block], Y, a3, triangles)
-              for s in range(0, n_frames, block)]  # fmt: skip
-    cols = {"frame": first_frame + np.arange(n_frames, dtype=np.int64),
-            "time_s": np.arange(n_frames) / rate}  # fmt: skip
+    blocks = [
+        analyse_block(x[s : s + block], X, y[s : s + block], Y, a3, triangles)
+        for s in range(0, n_frames, block)
+    ]
+    cols = {
+        "frame": first_frame + np.arange(n_frames, dtype=np.int64),
+        "time_s": np.arange(n_frames) / rate,
+    }
     cols.update({k: np.concatenate([b[k] for b in blocks]) for k in blocks[0]})
     out.mkdir(parents=True, exist_ok=True)
     target = out / f"{path.stem}.straightforward.parquet"

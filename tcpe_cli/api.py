@@ -103,8 +103,13 @@ class TcpeWarning(UserWarning):
     """
 
 
-def _selection_text(value: MarkerSelection | None, labels: tuple[str, ...] | None, option: str,
-                    *, axis: bool = False) -> str | None:  # fmt: skip
+def _selection_text(
+    value: MarkerSelection | None,
+    labels: tuple[str, ...] | None,
+    option: str,
+    *,
+    axis: bool = False,
+) -> str | None:
     """A selection in the form :func:`~tcpe_cli.selection.parse_selection` takes.
 
     A string is kept as it is. In a list, an index ``i`` becomes ``markers{i+1}``, a label is
@@ -116,8 +121,12 @@ def _selection_text(value: MarkerSelection | None, labels: tuple[str, ...] | Non
     if value is None or isinstance(value, str):
         return None if value is None else str(value)  # a plain str, not the _Default
     items = list(np.asarray(value).tolist() if isinstance(value, np.ndarray) else value)
-    if axis and len(items) == 3 and any(isinstance(v, float) for v in items) and all(
-            isinstance(v, numbers.Real) and not isinstance(v, bool) for v in items):  # fmt: skip
+    if (
+        axis
+        and len(items) == 3
+        and any(isinstance(v, float) for v in items)
+        and all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in items)
+    ):
         return ",".join(repr(float(v)) for v in items)
     tokens = []
     for item in items:
@@ -134,30 +143,44 @@ def _selection_text(value: MarkerSelection | None, labels: tuple[str, ...] | Non
         elif isinstance(item, str):
             plain = item and "," not in item and item.strip() == item
             if not plain and labels is None:
-                raise SelectionError(f"{option}: the label {item!r} can only be selected by its "
-                                     "position, which a batch's trials may not share: give its "
-                                     "0-based index")  # fmt: skip
+                raise SelectionError(
+                    f"{option}: the label {item!r} can only be selected by its "
+                    "position, which a batch's trials may not share: give its "
+                    "0-based index"
+                )
             if not plain and item in labels:
                 tokens.append(f"markers{labels.index(item) + 1}")
             elif not plain:
-                raise SelectionError(f"{option}: no marker {item!r} in this trial. "
-                                     f"Available: {', '.join(labels)}")  # fmt: skip
+                raise SelectionError(
+                    f"{option}: no marker {item!r} in this trial. Available: {', '.join(labels)}"
+                )
             else:
                 tokens.append(item)
         else:
-            raise TypeError(f"{option}: a selection is a string or a list of labels or 0-based "
-                            f"indices, got an item {item!r}")  # fmt: skip
+            raise TypeError(
+                f"{option}: a selection is a string or a list of labels or 0-based "
+                f"indices, got an item {item!r}"
+            )
     return ",".join(tokens)
 
 
-def _settings(labels: tuple[str, ...] | None, axis: MarkerSelection | None,
-              reference: MarkerSelection | None, cluster: MarkerSelection | None,
-              ref_frame: int | None, threshold: float, min_group: int,
-              deformable_strain: float, *, segments: Mapping[str, Any] | None = None,
-              landmarks: Mapping[str, MarkerSelection] | None = None,
-              joints: Mapping[str, str | Sequence[str]] | None = None,
-              pose_method: str = "combined", static_frames: str | Sequence[int] | None = None,
-              landmark_labels: tuple[str, ...] | None = None) -> Settings:  # fmt: skip
+def _settings(
+    labels: tuple[str, ...] | None,
+    axis: MarkerSelection | None,
+    reference: MarkerSelection | None,
+    cluster: MarkerSelection | None,
+    ref_frame: int | None,
+    threshold: float,
+    min_group: int,
+    deformable_strain: float,
+    *,
+    segments: Mapping[str, Any] | None = None,
+    landmarks: Mapping[str, MarkerSelection] | None = None,
+    joints: Mapping[str, str | Sequence[str]] | None = None,
+    pose_method: str = "combined",
+    static_frames: str | Sequence[int] | None = None,
+    landmark_labels: tuple[str, ...] | None = None,
+) -> Settings:
     """The pipeline's Settings from the API's arguments, as the command line makes them: a
     reference passed (even the default's text) is the caller's choice."""
     given = reference is not _DEFAULT_REFERENCE
@@ -169,9 +192,11 @@ def _settings(labels: tuple[str, ...] | None, axis: MarkerSelection | None,
         spec = dict(value) if isinstance(value, Mapping) else {"markers": value}
         unknown = set(spec) - {"markers", "landmarks", "reference"}
         if unknown or "markers" not in spec:
-            raise SettingsError(f"segments[{name!r}]: a selection of markers, or a dict of "
-                                "'markers' (required), 'landmarks' and 'reference'"
-                                + (f", not {', '.join(sorted(unknown))}" if unknown else ""))  # fmt: skip
+            raise SettingsError(
+                f"segments[{name!r}]: a selection of markers, or a dict of "
+                "'markers' (required), 'landmarks' and 'reference'"
+                + (f", not {', '.join(sorted(unknown))}" if unknown else "")
+            )
         specs[name] = {
             "markers": _selection_text(spec["markers"], labels, f"--segment {name}"),
             "landmarks": _selection_text(spec.get("landmarks"), lm_labels, f"--landmark {name}"),
@@ -179,30 +204,41 @@ def _settings(labels: tuple[str, ...] | None, axis: MarkerSelection | None,
         }
     if specs:
         if given and reference is not None:
-            raise SettingsError("with segments, give each segment's truth markers in "
-                                "segments={name: {'markers': ..., 'reference': ...}}")  # fmt: skip
+            raise SettingsError(
+                "with segments, give each segment's truth markers in "
+                "segments={name: {'markers': ..., 'reference': ...}}"
+            )
         reference, given = None, False
     joint_specs = []
     for name, value in (joints or {}).items():
         parts = value.split(":") if isinstance(value, str) else list(value)
         if len(parts) not in (2, 3):
-            raise SettingsError(f"joints[{name!r}]: 'PROXIMAL:DISTAL[:SEQUENCE]' or a tuple "
-                                f"(proximal, distal[, sequence]), got {value!r}")  # fmt: skip
+            raise SettingsError(
+                f"joints[{name!r}]: 'PROXIMAL:DISTAL[:SEQUENCE]' or a tuple "
+                f"(proximal, distal[, sequence]), got {value!r}"
+            )
         joint_specs.append((name, parts[0], parts[1], parts[2] if len(parts) == 3 else None))
     if static_frames is not None and not isinstance(static_frames, str):
         first, last = static_frames
         static_frames = f"{first}:{last}"
     return Settings.assemble(
         segments=specs,
-        landmarks={name: [_selection_text(v, lm_labels, f"--landmark {name}")]
-                   for name, v in (landmarks or {}).items()},
+        landmarks={
+            name: [_selection_text(v, lm_labels, f"--landmark {name}")]
+            for name, v in (landmarks or {}).items()
+        },
         joints=joint_specs,
         axis=_selection_text(axis, labels, "--axis", axis=True),
         reference=_selection_text(reference, labels, "--reference"),
-        cluster=_selection_text(cluster, labels, "--cluster"), ref_frame=ref_frame,
-        threshold=threshold, min_group=min_group, deformable_strain=deformable_strain,
-        reference_given=given, pose_method=pose_method, static_frames=static_frames,
-    )  # fmt: skip
+        cluster=_selection_text(cluster, labels, "--cluster"),
+        ref_frame=ref_frame,
+        threshold=threshold,
+        min_group=min_group,
+        deformable_strain=deformable_strain,
+        reference_given=given,
+        pose_method=pose_method,
+        static_frames=static_frames,
+    )
 
 
 class TableReport:
@@ -239,8 +275,10 @@ class TableReport:
         import pandas as pd
 
         if self.report.segments is not None:
-            return pd.concat({name: TableReport(seg).to_frame()
-                              for name, seg in self.report.segments.items()}, names=["segment"])  # fmt: skip
+            return pd.concat(
+                {name: TableReport(seg).to_frame() for name, seg in self.report.segments.items()},
+                names=["segment"],
+            )
         rows = {m: self.report.methods[m] for m in TABLE_METHODS if m in self.report.methods}
         frame = pd.DataFrame.from_dict(rows, orient="index")
         frame.index.name = "method"
@@ -272,8 +310,9 @@ class TableReport:
         import pandas as pd
 
         if not self.report.has_errors:
-            raise ValueError("no frame was compared with a ground truth: no Table 1 to set "
-                             "beside the paper's")  # fmt: skip
+            raise ValueError(
+                "no frame was compared with a ground truth: no Table 1 to set beside the paper's"
+            )
         here = self.to_frame()
         paper = pd.DataFrame.from_dict(PAPER_TABLE1, orient="index").loc[here.index, here.columns]
         return pd.concat({"here": here, "paper": paper}, axis=1, names=["source", "value"])
@@ -324,8 +363,14 @@ class Result:
     ['E_norm', 'N_E', 'N_combined']
     """
 
-    def __init__(self, products: TrialProducts, report: Report, name: str,
-                 source: Path | None, options: RunOptions):  # fmt: skip
+    def __init__(
+        self,
+        products: TrialProducts,
+        report: Report,
+        name: str,
+        source: Path | None,
+        options: RunOptions,
+    ):
         self.products = products
         self.metadata = products.metadata
         self.report = TableReport(report)
@@ -357,8 +402,10 @@ class Result:
         trs = self.products.results
         n_tcpes = sum(len(tr.tcpe_labels) for tr in trs)
         what = f", {len(trs)} segments" if self.products.segmented else ""
-        return (f"<Result {self.name!r}: {trs[0].trial.n_frames} frames{what}, {n_tcpes} "
-                f"TCPEs, {self.report.kind.value}>")  # fmt: skip
+        return (
+            f"<Result {self.name!r}: {trs[0].trial.n_frames} frames{what}, {n_tcpes} "
+            f"TCPEs, {self.report.kind.value}>"
+        )
 
     def _frame(self, table) -> pd.DataFrame:
         """A table as a DataFrame, the metadata it records in ``attrs``."""
@@ -378,8 +425,9 @@ class Result:
         and values. Raises ValueError where no pose was asked for (no segments, landmarks,
         joints, static or export)."""
         if self.products.points is None:
-            raise ValueError("no poses were asked for: give segments, landmarks, joints or a "
-                             "static trial")  # fmt: skip
+            raise ValueError(
+                "no poses were asked for: give segments, landmarks, joints or a static trial"
+            )
         return self._frame(self.products.markers_table())
 
     @cached_property
@@ -403,18 +451,25 @@ class Result:
             for m, q in r.quaternions.items():
                 t = r.translations[m]
                 ok = np.isfinite(q).all(-1)
-                parts.append(pd.DataFrame({
-                    "frame": tr.trial.frames[ok].astype(np.int64), "time_s": tr.trial.times[ok],
-                    "segment": tr.selection.segment, "method": m,
-                    **{f"q_{c}": q[ok, k] for k, c in enumerate("wxyz")},
-                    **{f"t_{c}": t[ok, k] for k, c in enumerate("xyz")},
-                }))  # fmt: skip
+                parts.append(
+                    pd.DataFrame(
+                        {
+                            "frame": tr.trial.frames[ok].astype(np.int64),
+                            "time_s": tr.trial.times[ok],
+                            "segment": tr.selection.segment,
+                            "method": m,
+                            **{f"q_{c}": q[ok, k] for k, c in enumerate("wxyz")},
+                            **{f"t_{c}": t[ok, k] for k, c in enumerate("xyz")},
+                        }
+                    )
+                )
         frame = pd.concat(parts, ignore_index=True)
         order = {"segment": list(self.segments), "method": list(METHODS)}  # as the tables'
         for column, categories in order.items():
             frame[column] = pd.Categorical(frame[column], categories=categories)
-        frame = frame.sort_values(["frame", "segment", "method"], kind="stable",
-                                  ignore_index=True)  # frame-major, as the other tables
+        frame = frame.sort_values(
+            ["frame", "segment", "method"], kind="stable", ignore_index=True
+        )  # frame-major, as the other tables
         frame.attrs = json.loads(json.dumps(self.metadata))
         return frame
 
@@ -500,21 +555,25 @@ class Result:
 
         if not self.products.segmented:
             data = summarise_trial(self.trial_result)
-            return {key: draw_figure(key, self.trial_result, self.name, data)
-                    for key in FIGURE_SIZES}  # fmt: skip
+            return {
+                key: draw_figure(key, self.trial_result, self.name, data) for key in FIGURE_SIZES
+            }
         out = {}
         for tr in self.products.results:
             data = summarise_trial(tr)
             for key in FIGURE_SIZES:
                 out[f"{tr.selection.segment}-{key}"] = draw_figure(
-                    key, tr, self.name, data, segment=tr.selection.segment)
+                    key, tr, self.name, data, segment=tr.selection.segment
+                )
         if self.products.joints:
-            out["joints"] = draw_joints(self.products.joints, self.trial_result.trial.times,
-                                        self.name)  # fmt: skip
+            out["joints"] = draw_joints(
+                self.products.joints, self.trial_result.trial.times, self.name
+            )
         return out
 
-    def save(self, folder: str | os.PathLike[str], *, plots: bool = True,
-             triangles: bool = False) -> list[Path]:  # fmt: skip
+    def save(
+        self, folder: str | os.PathLike[str], *, plots: bool = True, triangles: bool = False
+    ) -> list[Path]:
         """Write what ``tcpe run --out folder`` writes with the same settings (``--no-plots``
         for ``plots=False``, ``--triangles`` for ``triangles=True``; the static trial and the
         exports given to :func:`analyse`).
@@ -679,18 +738,33 @@ def analyse(
         static_path = Path(static)
         static = read_trial(static_path, parse_timeout=parse_timeout)
     settings = _settings(
-        trial.labels, axis, reference, cluster, ref_frame, threshold, min_group,
-        deformable_strain, segments=segments, landmarks=landmarks, joints=joints,
-        pose_method=pose_method, static_frames=static_frames,
+        trial.labels,
+        axis,
+        reference,
+        cluster,
+        ref_frame,
+        threshold,
+        min_group,
+        deformable_strain,
+        segments=segments,
+        landmarks=landmarks,
+        joints=joints,
+        pose_method=pose_method,
+        static_frames=static_frames,
         landmark_labels=static.labels if static is not None else None,
-    )  # fmt: skip
-    options = RunOptions(parse_timeout=parse_timeout, threads=threads, static=static_path,
-                         export=tuple(export))  # fmt: skip
+    )
+    options = RunOptions(
+        parse_timeout=parse_timeout, threads=threads, static=static_path, export=tuple(export)
+    )
     analyses = prepare_segments(trial, settings, static=static)
     poses = poses_asked(settings, static=static is not None, export=bool(options.export))
-    metadata = trial_metadata(analyses, static=static, poses=poses,
-                              source_sha256=sha256_of(path) if path is not None else None,
-                              source_name=None)  # fmt: skip
+    metadata = trial_metadata(
+        analyses,
+        static=static,
+        poses=poses,
+        source_sha256=sha256_of(path) if path is not None else None,
+        source_name=None,
+    )
     results = [a.run(keep_tcpes=True, threads=threads) for a in analyses]
     name = path.stem if path is not None else (trial.source.stem if trial.source else "trial")
     products = trial_products(results, metadata, name, poses=poses)
@@ -828,10 +902,16 @@ class BatchResult:
 
     def __init__(self, run: BatchRun, *, plots: bool = False):
         self.trials = [
-            TrialSummary(i.path, i.rel, TableReport(_trial_report(i.errors, i.stem)),
-                         output_paths(i.out_dir, i.stem), i.note)
-            for i in run.items if i.errors is not None
-        ]  # fmt: skip
+            TrialSummary(
+                i.path,
+                i.rel,
+                TableReport(_trial_report(i.errors, i.stem)),
+                output_paths(i.out_dir, i.stem),
+                i.note,
+            )
+            for i in run.items
+            if i.errors is not None
+        ]
         self.failed = [FailedTrial(i.path, i.error) for i in run.items if i.error is not None]
         self.report = TableReport(run.report)
         pooled = run.report_path
@@ -842,8 +922,7 @@ class BatchResult:
 
     def __repr__(self) -> str:
         failed = f", {len(self.failed)} failed" if self.failed else ""
-        return (f"<BatchResult: {len(self.trials)} trials{failed}, "
-                f"{self.report.kind.value}>")  # fmt: skip
+        return f"<BatchResult: {len(self.trials)} trials{failed}, {self.report.kind.value}>"
 
     def _repr_markdown_(self) -> str:
         return self.report._repr_markdown_()
@@ -952,15 +1031,33 @@ def batch(
 
     if isinstance(paths, str | os.PathLike):
         paths = [paths]
-    settings = _settings(None, axis, reference, cluster, ref_frame, threshold, min_group,
-                         deformable_strain, segments=segments, landmarks=landmarks,
-                         joints=joints, pose_method=pose_method,
-                         static_frames=static_frames)  # fmt: skip
-    options = RunOptions(plots, parse_timeout, threads, triangles,
-                         None if static is None else Path(static), tuple(export))  # fmt: skip
+    settings = _settings(
+        None,
+        axis,
+        reference,
+        cluster,
+        ref_frame,
+        threshold,
+        min_group,
+        deformable_strain,
+        segments=segments,
+        landmarks=landmarks,
+        joints=joints,
+        pose_method=pose_method,
+        static_frames=static_frames,
+    )
+    options = RunOptions(
+        plots,
+        parse_timeout,
+        threads,
+        triangles,
+        None if static is None else Path(static),
+        tuple(export),
+    )
     try:
-        run = run_batch(list(paths), settings, out=out, jobs=jobs, options=options,
-                        scheduler=scheduler)  # fmt: skip
+        run = run_batch(
+            list(paths), settings, out=out, jobs=jobs, options=options, scheduler=scheduler
+        )
     except BatchInterrupted as stop:
         stop.batch_result = BatchResult(stop.result, plots=plots)
         raise
@@ -972,13 +1069,14 @@ def batch(
             warnings.warn(f"{item.path}: {w}", category, stacklevel=2)
         for seg in errors.segments or [] if errors is not None else []:
             for w in seg.warnings:
-                warnings.warn(f"{item.path}: segment {seg.segment}: {w}", TcpeWarning,
-                              stacklevel=2)  # fmt: skip
+                warnings.warn(f"{item.path}: segment {seg.segment}: {w}", TcpeWarning, stacklevel=2)
     if result.failed:
         first = result.failed[0]
         error = first.error if str(first.path) in first.error else f"{first.path}: {first.error}"
-        warnings.warn(f"{len(result.failed)} of {len(result.failed) + len(result.trials)} files "
-                      f"failed (BatchResult.failed): {error}"
-                      + (" ..." if len(result.failed) > 1 else ""), TcpeWarning,
-                      stacklevel=2)  # fmt: skip
+        warnings.warn(
+            f"{len(result.failed)} of {len(result.failed) + len(result.trials)} files "
+            f"failed (BatchResult.failed): {error}" + (" ..." if len(result.failed) > 1 else ""),
+            TcpeWarning,
+            stacklevel=2,
+        )
     return result

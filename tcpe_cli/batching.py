@@ -76,8 +76,11 @@ def _trial_files(folder: Path) -> list[Path]:
     files = []
     for top, dirs, names in os.walk(folder):
         dirs[:] = [d for d in dirs if not d.startswith(".")]
-        files += [Path(top, n) for n in names if not n.startswith(".")
-                  and os.path.splitext(n)[1].lower() in TRIAL_SUFFIXES]  # fmt: skip
+        files += [
+            Path(top, n)
+            for n in names
+            if not n.startswith(".") and os.path.splitext(n)[1].lower() in TRIAL_SUFFIXES
+        ]
     return sorted(f for f in files if f.is_file())
 
 
@@ -198,30 +201,40 @@ def _plan(trials: list[tuple[Path, Path]], out: Path | None) -> list[BatchItem]:
             for item in group:
                 item.stem = item.path.name
                 others = ", ".join(i.path.name for i in group if i is not item)
-                item.note = (f"note: {item.rel}: outputs named {item.stem}.tcpe.* "
-                             f"({others} has the same stem)")  # fmt: skip
+                item.note = (
+                    f"note: {item.rel}: outputs named {item.stem}.tcpe.* "
+                    f"({others} has the same stem)"
+                )
     by_name: dict[tuple[Path, str], BatchItem] = {}
     for item in items:
         key = (item.out_dir.resolve(), item.stem.casefold())
         if key in by_name:
-            item.error = (f"{item.path}: would write the same outputs as {by_name[key].path} in "
-                          f"{item.out_dir}; rename one of them")  # fmt: skip
+            item.error = (
+                f"{item.path}: would write the same outputs as {by_name[key].path} in "
+                f"{item.out_dir}; rename one of them"
+            )
         else:
             by_name[key] = item
     return items
 
 
-def _work(path: Path, out_dir: Path, settings: Settings, options: RunOptions, stem: str,
-          rel: str | None = None
-          ) -> tuple[TrialErrors | None, str | None]:  # fmt: skip
+def _work(
+    path: Path,
+    out_dir: Path,
+    settings: Settings,
+    options: RunOptions,
+    stem: str,
+    rel: str | None = None,
+) -> tuple[TrialErrors | None, str | None]:
     """A batch task: the file's errors, or the file's error message; never raises for a bad
     file, so that a task that raises means the worker itself failed. A reader's warnings are
     kept in the TrialErrors (printed once by the command line), not shown as Python warnings."""
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", category=InputFileWarning)
-            return process_file(path, out_dir, settings, options, stem=stem,
-                                source_name=rel)[0], None  # fmt: skip
+            return process_file(path, out_dir, settings, options, stem=stem, source_name=rel)[
+                0
+            ], None
     except (KeyboardInterrupt, SystemExit) as interrupt:
         if hasattr(interrupt, "completed"):  # the outputs were in place before the signal
             interrupt.completed = (interrupt.completed[0], None)
@@ -243,8 +256,9 @@ def _mp_context():
     return context
 
 
-def _lock_folders(trials: list[tuple[Path, Path]], out: Path | None, report_dir: Path
-                  ) -> list[Path]:  # fmt: skip
+def _lock_folders(
+    trials: list[tuple[Path, Path]], out: Path | None, report_dir: Path
+) -> list[Path]:
     """The folders a batch locks: ``out``; without it, the pooled report's folder and each root
     (the outputs go beside the trials below it), or, for more than :data:`MAX_LOCKS` roots (a
     shell's ``*/*.c3d``: each file's folder is a root), the roots' common folder (a lock holds a
@@ -331,11 +345,14 @@ def run_batch(
         if any(file.resolve() == static for file, _ in trials):  # a session folder holds it
             trials = [(file, root) for file, root in trials if file.resolve() != static]
             if notify is not None:
-                notify(f"note: {options.static} is the static trial (--static): it is not "
-                       "analysed as a trial")  # fmt: skip
+                notify(
+                    f"note: {options.static} is the static trial (--static): it is not "
+                    "analysed as a trial"
+                )
             if not trials:
-                raise InputFileError("no trial found besides the static trial (--static)",
-                                     ", ".join(map(str, paths)))  # fmt: skip
+                raise InputFileError(
+                    "no trial found besides the static trial (--static)", ", ".join(map(str, paths))
+                )
     items = _plan(trials, out_path)
     report_dir = out_path if out_path is not None else Path.cwd()
     result = BatchRun(items, report_path=report_dir / "tcpe-report.md")
@@ -383,8 +400,7 @@ def _process(items, settings, options, jobs, progress, scheduler, notify) -> Non
         # a Dask worker runs as many tasks at once as it has threads; it may run in another
         # folder: every path is made absolute here
         args = (settings, replace(options, threads=options.threads or 1))
-        tasks = [(i, (i.path.absolute(), i.out_dir.absolute(), *args, i.stem, i.rel))
-                 for i in todo]  # fmt: skip
+        tasks = [(i, (i.path.absolute(), i.out_dir.absolute(), *args, i.stem, i.rel)) for i in todo]
         try:
             run_on_dask(scheduler, tasks, _work, finish)
         except KeyboardInterrupt:
@@ -399,8 +415,7 @@ def _process(items, settings, options, jobs, progress, scheduler, notify) -> Non
                     if interrupts.signals:
                         break
                     running = item
-                    outcome = _work(item.path, item.out_dir, settings, options, item.stem,
-                                    item.rel)  # fmt: skip
+                    outcome = _work(item.path, item.out_dir, settings, options, item.stem, item.rel)
                     running = None
                     if interrupts.signals and outcome[1] is not None:
                         item.stopped = True  # the C3D parser, in this process group, got it too
@@ -422,23 +437,31 @@ def _process(items, settings, options, jobs, progress, scheduler, notify) -> Non
 
         def soon(n_running: int) -> None:
             if notify is not None:
-                notify(f"stopping: no new trial starts; waiting for the {n_running} running "
-                       "(Ctrl-C again stops them now)")  # fmt: skip
+                notify(
+                    f"stopping: no new trial starts; waiting for the {n_running} running "
+                    "(Ctrl-C again stops them now)"
+                )
 
         with Interrupts() as interrupts:
             run = run_in_workers(
-                [(i, (i.path, i.out_dir, *args, i.stem, i.rel)) for i in todo], _work, finish,
-                n_workers=workers, context=_mp_context(), interrupts=interrupts,
-                lost=lambda message: (None, message), on_stop_soon=soon,
-            )  # fmt: skip
+                [(i, (i.path, i.out_dir, *args, i.stem, i.rel)) for i in todo],
+                _work,
+                finish,
+                n_workers=workers,
+                context=_mp_context(),
+                interrupts=interrupts,
+                lost=lambda message: (None, message),
+                on_stop_soon=soon,
+            )
         for item in run.stopped:
             item.stopped = True
         if interrupts.signals:
             raise _Stopped(interrupts.first)
 
 
-def _write_pooled(result: BatchRun, settings: Settings, options: RunOptions,
-                  report_dir: Path) -> None:  # fmt: skip
+def _write_pooled(
+    result: BatchRun, settings: Settings, options: RunOptions, report_dir: Path
+) -> None:
     """The pooled report of the finished trials, with their paths and the settings; marked
     partial with the trials not processed when the batch was interrupted."""
     items = result.items
@@ -460,7 +483,15 @@ def _write_pooled(result: BatchRun, settings: Settings, options: RunOptions,
     if options.plots:
         from .output.html import write_batch_html
 
-        pages = [(i.rel, None if i.errors is None else Path(os.path.relpath(
-            output_paths(i.out_dir, i.stem).report_html, report_dir)).as_posix())
-            for i in items]  # fmt: skip
+        pages = [
+            (
+                i.rel,
+                None
+                if i.errors is None
+                else Path(
+                    os.path.relpath(output_paths(i.out_dir, i.stem).report_html, report_dir)
+                ).as_posix(),
+            )
+            for i in items
+        ]
         write_batch_html(report, pages, report_dir / "tcpe-report.html")

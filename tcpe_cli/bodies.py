@@ -90,8 +90,15 @@ def segment_points(tr: TrialResult, method: str) -> SegmentPoints:
             measured[:, len(sel.cluster) + k] = trial.points[:, index]
     labels = tuple(trial.labels[i] for i in sel.cluster) + tuple(sel.landmarks)
     kinds = ("marker",) * len(sel.cluster) + ("landmark",) * len(sel.landmarks)
-    return SegmentPoints(sel.segment, method, labels, kinds, reconstructed, measured,
-                         artefact_distance(measured, reconstructed))  # fmt: skip
+    return SegmentPoints(
+        sel.segment,
+        method,
+        labels,
+        kinds,
+        reconstructed,
+        measured,
+        artefact_distance(measured, reconstructed),
+    )
 
 
 @dataclass(frozen=True)
@@ -112,8 +119,7 @@ class JointResult:
     near_gimbal_lock: dict[str, np.ndarray]
 
 
-def joint_results(results: Mapping[str, TrialResult], joints: Sequence[Joint]
-                  ) -> list[JointResult]:  # fmt: skip
+def joint_results(results: Mapping[str, TrialResult], joints: Sequence[Joint]) -> list[JointResult]:
     """Every joint's rotation and angles, for each method both segments have (the truth only
     where both have truth markers), in the order of :data:`~tcpe_cli.engine.METHODS`."""
     out = []
@@ -147,11 +153,17 @@ def pose_summary(tr: TrialResult, points: SegmentPoints) -> dict:
     seen = np.isfinite(points.distance).sum(0)
     summary: dict = {"pose_method": points.method, "points": {}}
     for k, label in enumerate(points.labels):
-        if points.kinds[k] == "landmark" and tr.selection.landmark_measured[
-                k - len(tr.selection.cluster)] is None:  # fmt: skip
+        if (
+            points.kinds[k] == "landmark"
+            and tr.selection.landmark_measured[k - len(tr.selection.cluster)] is None
+        ):
             continue
-        summary["points"][label] = {"kind": points.kinds[k], "frames": int(seen[k]),
-                                    "rms_mm": float(rms[k]), "max_mm": float(largest[k])}  # fmt: skip
+        summary["points"][label] = {
+            "kind": points.kinds[k],
+            "frames": int(seen[k]),
+            "rms_mm": float(rms[k]),
+            "max_mm": float(largest[k]),
+        }
     r = tr.result
     if "true" in r.quaternions:
         centroid = tr.selection.configuration.mean(0)
@@ -159,19 +171,22 @@ def pose_summary(tr: TrialResult, points: SegmentPoints) -> dict:
         errors = {}
         for m in POSE_METHODS:  # every estimate but the truth
             at_origin = pose_errors(r.quaternions[m], r.translations[m], q_true, t_true)
-            at_centroid = pose_errors(r.quaternions[m], r.translations[m], q_true, t_true,
-                                      point=centroid)  # fmt: skip
+            at_centroid = pose_errors(
+                r.quaternions[m], r.translations[m], q_true, t_true, point=centroid
+            )
             both = np.isfinite(at_origin.angle) & np.isfinite(at_origin.distance)
             angle = rms_and_max(at_origin.angle[both])
             translation = rms_and_max(at_origin.distance[both])
             at_segment = rms_and_max(at_centroid.distance[both])
             errors[m] = {
                 "frames": int(both.sum()),
-                "angle_rms_deg": float(angle[0]), "angle_max_deg": float(angle[1]),
+                "angle_rms_deg": float(angle[0]),
+                "angle_max_deg": float(angle[1]),
                 "translation_rms_mm": float(translation[0]),
                 "translation_max_mm": float(translation[1]),
-                "centroid_rms_mm": float(at_segment[0]), "centroid_max_mm": float(at_segment[1]),
-            }  # fmt: skip
+                "centroid_rms_mm": float(at_segment[0]),
+                "centroid_max_mm": float(at_segment[1]),
+            }
         summary["errors_3d"] = errors
     return summary
 
@@ -191,8 +206,12 @@ def joint_summary(joints: Sequence[JointResult]) -> dict:
                 row[f"angle_{k + 1}_max"] = float(values.max()) if values.size else float("nan")
             row["frames_near_gimbal_lock"] = int(j.near_gimbal_lock[m].sum())
             methods[m] = row
-        out[j.joint.name] = {"proximal": j.joint.proximal, "distal": j.joint.distal,
-                             "sequence": j.joint.sequence, "methods": methods}  # fmt: skip
+        out[j.joint.name] = {
+            "proximal": j.joint.proximal,
+            "distal": j.joint.distal,
+            "sequence": j.joint.sequence,
+            "methods": methods,
+        }
     return out
 
 
@@ -254,10 +273,10 @@ def export_points(trial, points: Sequence[SegmentPoints]) -> ExportedPoints:
             else:
                 # a landmark takes its segment's markers' subject ('Daphnee:'), whatever the
                 # static called it: a file may hold several subjects (or a subject and a rig)
-                prefix = _shared_prefix([m for m, kind in zip(p.labels, p.kinds)
-                                          if kind == "marker"])  # fmt: skip
-                landmarks.append((prefix, bare_label(label), p.segment,
-                                  p.reconstructed[:, k]))  # fmt: skip
+                prefix = _shared_prefix(
+                    [m for m, kind in zip(p.labels, p.kinds) if kind == "marker"]
+                )
+                landmarks.append((prefix, bare_label(label), p.segment, p.reconstructed[:, k]))
     taken = set(trial.labels)
     names = [prefix + name for prefix, name, _, _ in landmarks]
     added = {}

@@ -103,25 +103,111 @@ def _about(file: Path) -> Iterator[None]:
 
 
 # options shared by run and batch
-AxisOpt = Annotated[str | None, typer.Option("--axis", help="Two markers (first -> second), x, y, z or a vector '0,1,0' (default: markers1-2; y with segments).")]
-ReferenceOpt = Annotated[list[str] | None, typer.Option("--reference", help="Rigid reference markers, or 'none' (the default markers1-4 is used only where it is rigid); with --segment, SEGMENT=SELECTION, repeatable (default none).")]
-SegmentOpt = Annotated[list[str] | None, typer.Option("--segment", help="NAME=SELECTION: one body segment's cluster markers, repeatable (--cluster is the one-segment form, named 'cluster').")]
-SegmentsFileOpt = Annotated[Path | None, typer.Option("--segments", help="A TOML file of segment.NAME tables (markers, landmarks, reference) and joint.NAME tables (proximal, distal, sequence).")]
-StaticOpt = Annotated[Path | None, typer.Option("--static", help="A static trial: each segment's reference configuration is its mean posture there.")]
-StaticFramesOpt = Annotated[str | None, typer.Option("--static-frames", help="A:B, the static's frames to average (file frame numbers, both included).")]
-LandmarkOpt = Annotated[list[str] | None, typer.Option("--landmark", help="SEGMENT=SELECTION: points rigidly attached to that segment's bone, measured in the static (or the reference frame); repeatable.")]
-JointOpt = Annotated[list[str] | None, typer.Option("--joint", help="NAME=PROXIMAL:DISTAL[:SEQUENCE]: R_proximal^T R_distal and its intrinsic angles (default sequence YXZ); repeatable.")]
-PoseMethodOpt = Annotated[str, typer.Option("--pose-method", help="The estimate that reconstructs landmarks and exported markers: all, combined, E, dphi, HD or RB.")]
-ExportOpt = Annotated[str | None, typer.Option("--export", help="STA-compensated trial formats: c3d, trc or c3d,trc.")]
-ClusterOpt = Annotated[str | None, typer.Option("--cluster", help="Cluster markers (default: every marker not in the reference).")]
-RefFrameOpt = Annotated[int | None, typer.Option("--ref-frame", help="Reference frame, a file frame number (default: the first with every selected marker visible).")]
-ThresholdOpt = Annotated[float, typer.Option("--threshold", help="A TCPE is in a group where its N <= threshold.")]
-MinGroupOpt = Annotated[int, typer.Option("--min-group", help="The least number of TCPEs in a group.")]
-DeformableOpt = Annotated[float, typer.Option("--deformable-strain", help="A frame is deformable where ||E||_HD exceeds this.")]
-TimeoutOpt = Annotated[float, typer.Option("--parse-timeout", help="Seconds the C3D parser may take per file.")]
+AxisOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--axis",
+        help="Two markers (first -> second), x, y, z or a vector '0,1,0' (default: markers1-2; y with segments).",
+    ),
+]
+ReferenceOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--reference",
+        help="Rigid reference markers, or 'none' (the default markers1-4 is used only where it is rigid); with --segment, SEGMENT=SELECTION, repeatable (default none).",
+    ),
+]
+SegmentOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--segment",
+        help="NAME=SELECTION: one body segment's cluster markers, repeatable (--cluster is the one-segment form, named 'cluster').",
+    ),
+]
+SegmentsFileOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--segments",
+        help="A TOML file of segment.NAME tables (markers, landmarks, reference) and joint.NAME tables (proximal, distal, sequence).",
+    ),
+]
+StaticOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--static",
+        help="A static trial: each segment's reference configuration is its mean posture there.",
+    ),
+]
+StaticFramesOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--static-frames",
+        help="A:B, the static's frames to average (file frame numbers, both included).",
+    ),
+]
+LandmarkOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--landmark",
+        help="SEGMENT=SELECTION: points rigidly attached to that segment's bone, measured in the static (or the reference frame); repeatable.",
+    ),
+]
+JointOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--joint",
+        help="NAME=PROXIMAL:DISTAL[:SEQUENCE]: R_proximal^T R_distal and its intrinsic angles (default sequence YXZ); repeatable.",
+    ),
+]
+PoseMethodOpt = Annotated[
+    str,
+    typer.Option(
+        "--pose-method",
+        help="The estimate that reconstructs landmarks and exported markers: all, combined, E, dphi, HD or RB.",
+    ),
+]
+ExportOpt = Annotated[
+    str | None, typer.Option("--export", help="STA-compensated trial formats: c3d, trc or c3d,trc.")
+]
+ClusterOpt = Annotated[
+    str | None,
+    typer.Option("--cluster", help="Cluster markers (default: every marker not in the reference)."),
+]
+RefFrameOpt = Annotated[
+    int | None,
+    typer.Option(
+        "--ref-frame",
+        help="Reference frame, a file frame number (default: the first with every selected marker visible).",
+    ),
+]
+ThresholdOpt = Annotated[
+    float, typer.Option("--threshold", help="A TCPE is in a group where its N <= threshold.")
+]
+MinGroupOpt = Annotated[
+    int, typer.Option("--min-group", help="The least number of TCPEs in a group.")
+]
+DeformableOpt = Annotated[
+    float,
+    typer.Option("--deformable-strain", help="A frame is deformable where ||E||_HD exceeds this."),
+]
+TimeoutOpt = Annotated[
+    float, typer.Option("--parse-timeout", help="Seconds the C3D parser may take per file.")
+]
 OutOpt = Annotated[Path | None, typer.Option("--out", help="Output folder.")]
-TrianglesOpt = Annotated[bool, typer.Option("--triangles", help="Also write the per-TCPE table <stem>.tcpe-triangles.parquet (one row a frame and TCPE).")]
-ThreadsOpt = Annotated[int | None, typer.Option("--threads", help="Engine threads per trial (default: one per core, shared among a batch's workers).")]
+TrianglesOpt = Annotated[
+    bool,
+    typer.Option(
+        "--triangles",
+        help="Also write the per-TCPE table <stem>.tcpe-triangles.parquet (one row a frame and TCPE).",
+    ),
+]
+ThreadsOpt = Annotated[
+    int | None,
+    typer.Option(
+        "--threads",
+        help="Engine threads per trial (default: one per core, shared among a batch's workers).",
+    ),
+]
 
 
 def _pair(text: str, option: str, form: str) -> tuple[str, str]:
@@ -144,40 +230,61 @@ def _segments_file(path: Path) -> tuple[dict, list]:
         raise SettingsError(f"--segments: {path} is not a TOML file: {exc}") from None
     unknown = sorted(set(data) - {"segment", "joint"})
     if unknown:
-        raise SettingsError(f"--segments: {path}: unknown table {', '.join(unknown)}; the file "
-                            "holds [segment.NAME] and [joint.NAME] tables")  # fmt: skip
+        raise SettingsError(
+            f"--segments: {path}: unknown table {', '.join(unknown)}; the file "
+            "holds [segment.NAME] and [joint.NAME] tables"
+        )
 
     def selection(value, where: str) -> str:
         if isinstance(value, str):
             return value
-        if isinstance(value, list) and value and all(isinstance(v, str) and "," not in v
-                                                     for v in value):  # fmt: skip
+        if (
+            isinstance(value, list)
+            and value
+            and all(isinstance(v, str) and "," not in v for v in value)
+        ):
             return ",".join(value)
-        raise SettingsError(f"--segments: {path}: {where} is a list of marker labels (without "
-                            f"',') or a selection such as 'markers5-9', got {value!r}")  # fmt: skip
+        raise SettingsError(
+            f"--segments: {path}: {where} is a list of marker labels (without "
+            f"',') or a selection such as 'markers5-9', got {value!r}"
+        )
 
     segments = {}
     for name, table in (data.get("segment") or {}).items():
         keys = set(table) - {"markers", "landmarks", "reference"}
         if keys or "markers" not in table:
-            raise SettingsError(f"--segments: {path}: [segment.{name}] has markers (required), "
-                                "landmarks and reference"
-                                + (f", not {', '.join(sorted(keys))}" if keys else ""))  # fmt: skip
+            raise SettingsError(
+                f"--segments: {path}: [segment.{name}] has markers (required), "
+                "landmarks and reference" + (f", not {', '.join(sorted(keys))}" if keys else "")
+            )
         segments[name] = {k: selection(v, f"[segment.{name}] {k}") for k, v in table.items()}
     joints = []
     for name, table in (data.get("joint") or {}).items():
         keys = set(table) - {"proximal", "distal", "sequence"}
         if keys or not {"proximal", "distal"} <= set(table):
-            raise SettingsError(f"--segments: {path}: [joint.{name}] has proximal and distal "
-                                "(required) and sequence"
-                                + (f", not {', '.join(sorted(keys))}" if keys else ""))  # fmt: skip
+            raise SettingsError(
+                f"--segments: {path}: [joint.{name}] has proximal and distal "
+                "(required) and sequence" + (f", not {', '.join(sorted(keys))}" if keys else "")
+            )
         joints.append((name, table["proximal"], table["distal"], table.get("sequence")))
     return segments, joints
 
 
-def _settings(axis, reference, cluster, ref_frame, threshold, min_group, deformable,
-              segment=None, segments_file=None, landmark=None, joint=None, pose_method="combined",
-              static_frames=None):  # fmt: skip
+def _settings(
+    axis,
+    reference,
+    cluster,
+    ref_frame,
+    threshold,
+    min_group,
+    deformable,
+    segment=None,
+    segments_file=None,
+    landmark=None,
+    joint=None,
+    pose_method="combined",
+    static_frames=None,
+):
     from .pipeline import DEFAULT_REFERENCE, Settings
 
     references = list(reference or [])
@@ -207,27 +314,38 @@ def _settings(axis, reference, cluster, ref_frame, threshold, min_group, deforma
                 continue
             name, value = _pair(text, "--reference", "SEGMENT=SELECTION or none (with --segment)")
             if name not in segments:
-                raise SettingsError(f"--reference {text}: no segment '{name}' (segments: "
-                                    f"{', '.join(segments)})")  # fmt: skip
+                raise SettingsError(
+                    f"--reference {text}: no segment '{name}' (segments: {', '.join(segments)})"
+                )
             if segments[name].get("reference"):
-                raise SettingsError(f"--reference: segment {name}'s truth markers are given "
-                                    "twice")  # fmt: skip
+                raise SettingsError(f"--reference: segment {name}'s truth markers are given twice")
             segments[name]["reference"] = value
         ref, given = None, False
     else:
         if len(references) > 1:
-            raise SettingsError("--reference is given more than once: without --segment, the "
-                                "rigid reference is one selection (or none)")  # fmt: skip
+            raise SettingsError(
+                "--reference is given more than once: without --segment, the "
+                "rigid reference is one selection (or none)"
+            )
         # the default reference must prove rigid; one typed on the command line is the user's
         ref = references[0] if references else DEFAULT_REFERENCE
         given = bool(references)
         ref = None if ref.strip().lower() == "none" else ref
     return Settings.assemble(
-        segments=segments, landmarks=landmarks, joints=joints, axis=axis, reference=ref,
-        cluster=cluster, ref_frame=ref_frame, threshold=threshold, min_group=min_group,
-        deformable_strain=deformable, reference_given=given, pose_method=pose_method,
+        segments=segments,
+        landmarks=landmarks,
+        joints=joints,
+        axis=axis,
+        reference=ref,
+        cluster=cluster,
+        ref_frame=ref_frame,
+        threshold=threshold,
+        min_group=min_group,
+        deformable_strain=deformable,
+        reference_given=given,
+        pose_method=pose_method,
         static_frames=static_frames,
-    )  # fmt: skip
+    )
 
 
 def _exports(export: str | None) -> tuple[str, ...]:
@@ -235,14 +353,17 @@ def _exports(export: str | None) -> tuple[str, ...]:
         return ()
     formats = tuple(e.strip().lower() for e in export.split(","))
     if not all(formats):
-        raise SettingsError(f"--export: formats separated by single commas, as 'c3d,trc', got "
-                            f"'{export}'")  # fmt: skip
+        raise SettingsError(
+            f"--export: formats separated by single commas, as 'c3d,trc', got '{export}'"
+        )
     return formats
 
 
 @app.command()
-def info(file: Annotated[Path, typer.Argument(help="A .c3d or .csv trial.")],
-         parse_timeout: TimeoutOpt = 60.0) -> None:  # fmt: skip
+def info(
+    file: Annotated[Path, typer.Argument(help="A .c3d or .csv trial.")],
+    parse_timeout: TimeoutOpt = 60.0,
+) -> None:
     """Rate, frames, units and every marker with its number and share of missing frames.
 
     Modelled (virtual) markers are marked so; points that are not markers (angles, forces,
@@ -272,13 +393,22 @@ def info(file: Annotated[Path, typer.Argument(help="A .c3d or .csv trial.")],
         declared = file.suffix.lower() != ".csv"  # a CSV's are known by their names only
         n_other = sum(map(len, trial.other_points.values()))
         how = "the file declares" if declared else "known by their names"
-        typer.echo(f"not markers: {n_other} model output{'s' * (n_other != 1)} {how} "
-                   "(not numbered, not selectable):")  # fmt: skip
+        typer.echo(
+            f"not markers: {n_other} model output{'s' * (n_other != 1)} {how} "
+            "(not numbered, not selectable):"
+        )
         for kind, labels in trial.other_points.items():
             head = f"  {kind} ({f'POINT:{kind.upper()}, ' if declared else ''}{len(labels)}): "
-            typer.echo(textwrap.fill(", ".join(labels), width=100, initial_indent=head,
-                                     subsequent_indent="    ", break_long_words=False,
-                                     break_on_hyphens=False))  # fmt: skip
+            typer.echo(
+                textwrap.fill(
+                    ", ".join(labels),
+                    width=100,
+                    initial_indent=head,
+                    subsequent_indent="    ",
+                    break_long_words=False,
+                    break_on_hyphens=False,
+                )
+            )
     for w in trial.warnings:
         typer.echo(f"tcpe: warning: {file}: {w}", err=True)
 
@@ -302,7 +432,9 @@ def run(
     pose_method: PoseMethodOpt = "combined",
     export: ExportOpt = None,
     out: OutOpt = None,
-    plots: Annotated[bool, typer.Option("--plots/--no-plots", help="Write the figures and the HTML report.")] = True,
+    plots: Annotated[
+        bool, typer.Option("--plots/--no-plots", help="Write the figures and the HTML report.")
+    ] = True,
     triangles: TrianglesOpt = False,
     parse_timeout: TimeoutOpt = 60.0,
     threads: ThreadsOpt = None,
@@ -319,14 +451,27 @@ def run(
     with start_reading(file, parse_timeout=parse_timeout) as reading, _about(file):
         from .run import RunOptions, process_file
 
-        settings = _settings(axis, reference, cluster, ref_frame, threshold, min_group,
-                             deformable_strain, segment, segments, landmark, joint, pose_method,
-                             static_frames)  # fmt: skip
+        settings = _settings(
+            axis,
+            reference,
+            cluster,
+            ref_frame,
+            threshold,
+            min_group,
+            deformable_strain,
+            segment,
+            segments,
+            landmark,
+            joint,
+            pose_method,
+            static_frames,
+        )
         options = RunOptions(plots, parse_timeout, threads, triangles, static, _exports(export))
         _note_threads(threads)
         with _RunProgress(file, threads) as progress:
-            _, report = process_file(file, out, settings, options, progress=progress,
-                                     reading=reading)  # fmt: skip
+            _, report = process_file(
+                file, out, settings, options, progress=progress, reading=reading
+            )
     for w in _all_warnings(report.warnings, report.segments or {}):
         typer.echo(f"tcpe: warning: {file}: {w}", err=True)
     _print_report(report)
@@ -341,9 +486,12 @@ def _note_threads(threads: int | None) -> None:
 
     cores = available_cores()
     if threads is not None and threads > cores:
-        typer.echo(f"tcpe: note: --threads {threads}: this process may use {cores} "
-                   f"core{'s' * (cores != 1)}, so {cores} engine thread{'s' * (cores != 1)} "
-                   "run (more only take memory)", err=True)  # fmt: skip
+        typer.echo(
+            f"tcpe: note: --threads {threads}: this process may use {cores} "
+            f"core{'s' * (cores != 1)}, so {cores} engine thread{'s' * (cores != 1)} "
+            "run (more only take memory)",
+            err=True,
+        )
 
 
 class _RunProgress:
@@ -366,17 +514,26 @@ class _RunProgress:
         seconds = estimate_seconds(n_markers, n_frames, threads)
         if seconds > LONG_RUN_SECONDS:
             n = len(analysis.tcpe_labels)
-            typer.echo(f"tcpe: note: {self.file}: a {n_markers}-marker cluster has {n:,} TCPEs; "
-                       f"the engine will take about {_duration(seconds)} for {n_frames:,} "
-                       "frames (estimated from the benchmark's rates)", err=True)  # fmt: skip
+            typer.echo(
+                f"tcpe: note: {self.file}: a {n_markers}-marker cluster has {n:,} TCPEs; "
+                f"the engine will take about {_duration(seconds)} for {n_frames:,} "
+                "frames (estimated from the benchmark's rates)",
+                err=True,
+            )
         if self.console is None and not sys.stderr.isatty():
             return  # rich only where there is a terminal to draw on
         from rich.console import Console
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
-        self.bar = Progress("frames", BarColumn(), MofNCompleteColumn(), _FramesPerSecond(),
-                            TimeRemainingColumn(), console=self.console or Console(stderr=True),
-                            transient=True)  # fmt: skip
+        self.bar = Progress(
+            "frames",
+            BarColumn(),
+            MofNCompleteColumn(),
+            _FramesPerSecond(),
+            TimeRemainingColumn(),
+            console=self.console or Console(stderr=True),
+            transient=True,
+        )
         self.bar.start()
         self.task = self.bar.add_task("frames", total=n_frames)
 
@@ -414,8 +571,9 @@ def _duration(seconds: float) -> str:
 def _all_warnings(warnings, segments) -> list[str]:
     """A trial's warnings, then each segment's own, named (segments: name -> a Report or
     TrialErrors)."""
-    return list(warnings or []) + [f"segment {name}: {w}" for name, seg in segments.items()
-                                   for w in seg.warnings or []]  # fmt: skip
+    return list(warnings or []) + [
+        f"segment {name}: {w}" for name, seg in segments.items() for w in seg.warnings or []
+    ]
 
 
 def _print_report(report) -> None:
@@ -435,7 +593,9 @@ def _print_report(report) -> None:
             if shown is not None:
                 ranges = ", ".join(
                     f"{j['sequence'][k - 1]} {shown[f'angle_{k}_min']:.1f} to "
-                    f"{shown[f'angle_{k}_max']:.1f}" for k in (1, 2, 3))  # fmt: skip
+                    f"{shown[f'angle_{k}_max']:.1f}"
+                    for k in (1, 2, 3)
+                )
                 _echo(f"joint {name} ({j['sequence']}, {method}): {ranges} deg")
         return
     _echo(summary_line(report))
@@ -445,8 +605,15 @@ def _print_report(report) -> None:
 
 @app.command()
 def batch(
-    paths: Annotated[list[Path], typer.Argument(help="Trial files and folders (searched recursively; below a folder, hidden files and folders, named '.*', are skipped).")],
-    jobs: Annotated[int | None, typer.Option("--jobs", "-j", help="Worker processes (default: all cores).")] = None,
+    paths: Annotated[
+        list[Path],
+        typer.Argument(
+            help="Trial files and folders (searched recursively; below a folder, hidden files and folders, named '.*', are skipped)."
+        ),
+    ],
+    jobs: Annotated[
+        int | None, typer.Option("--jobs", "-j", help="Worker processes (default: all cores).")
+    ] = None,
     axis: AxisOpt = None,
     reference: ReferenceOpt = None,
     cluster: ClusterOpt = None,
@@ -463,11 +630,22 @@ def batch(
     pose_method: PoseMethodOpt = "combined",
     export: ExportOpt = None,
     out: OutOpt = None,
-    plots: Annotated[bool, typer.Option("--plots/--no-plots", help="Write figures and HTML reports.")] = False,
+    plots: Annotated[
+        bool, typer.Option("--plots/--no-plots", help="Write figures and HTML reports.")
+    ] = False,
     triangles: TrianglesOpt = False,
     parse_timeout: TimeoutOpt = 60.0,
-    compare_paper: Annotated[bool, typer.Option("--compare-paper", help="Print the paper's Table 1 beside the pooled one.")] = False,
-    scheduler: Annotated[str | None, typer.Option("--scheduler", help="Run on an existing Dask cluster: its scheduler's address (tcp://host:8786).")] = None,
+    compare_paper: Annotated[
+        bool,
+        typer.Option("--compare-paper", help="Print the paper's Table 1 beside the pooled one."),
+    ] = False,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            "--scheduler",
+            help="Run on an existing Dask cluster: its scheduler's address (tcp://host:8786).",
+        ),
+    ] = None,
     threads: ThreadsOpt = None,
 ) -> None:
     """Analyse many trials in parallel with the same settings; write a pooled report.
@@ -479,27 +657,52 @@ def batch(
     from .batching import BatchInterrupted, run_batch
     from .run import RunOptions
 
-    settings = _settings(axis, reference, cluster, ref_frame, threshold, min_group,
-                         deformable_strain, segment, segments, landmark, joint, pose_method,
-                         static_frames)  # fmt: skip
+    settings = _settings(
+        axis,
+        reference,
+        cluster,
+        ref_frame,
+        threshold,
+        min_group,
+        deformable_strain,
+        segment,
+        segments,
+        landmark,
+        joint,
+        pose_method,
+        static_frames,
+    )
     options = RunOptions(plots, parse_timeout, threads, triangles, static, _exports(export))
     _note_threads(threads)
     if compare_paper and settings.reference is None:
-        typer.echo("tcpe: warning: --compare-paper is ignored with --reference none: the paper's "
-                   "Table 1 holds errors against a ground truth", err=True)  # fmt: skip
+        typer.echo(
+            "tcpe: warning: --compare-paper is ignored with --reference none: the paper's "
+            "Table 1 holds errors against a ground truth",
+            err=True,
+        )
     try:
         result = _with_progress(
-            lambda progress: run_batch(paths, settings, out=out, jobs=jobs, options=options,
-                                       progress=progress, scheduler=scheduler,
-                                       notify=lambda note: typer.echo(f"tcpe: {note}", err=True))
-        )  # fmt: skip
+            lambda progress: run_batch(
+                paths,
+                settings,
+                out=out,
+                jobs=jobs,
+                options=options,
+                progress=progress,
+                scheduler=scheduler,
+                notify=lambda note: typer.echo(f"tcpe: {note}", err=True),
+            )
+        )
     except BatchInterrupted as stop:  # what was done and what was not, in one line
         r, failed = stop.result, len(stop.result.failures)
-        typer.echo(f"tcpe: interrupted ({stop.signal_name}): {len(r.finished)} of {len(r.items)} "
-                   "trials done"
-                   + (f", {failed} failed" if failed else "")
-                   + f", {len(r.stopped)} stopped, {len(r.not_started)} not started; "
-                   f"partial pooled report: {r.report_path}", err=True)  # fmt: skip
+        typer.echo(
+            f"tcpe: interrupted ({stop.signal_name}): {len(r.finished)} of {len(r.items)} "
+            "trials done"
+            + (f", {failed} failed" if failed else "")
+            + f", {len(r.stopped)} stopped, {len(r.not_started)} not started; "
+            f"partial pooled report: {r.report_path}",
+            err=True,
+        )
         _state["interrupt_told"] = True
         raise typer.Exit(stop.exit_status) from None
     report = result.report
@@ -510,16 +713,23 @@ def batch(
         typer.echo("")
         _echo(paper_comparison_markdown(report))
     elif compare_paper and settings.reference is not None:
-        typer.echo("tcpe: warning: --compare-paper: no frame was compared with the ground truth, "
-                   "so there is no Table 1 to set beside the paper's", err=True)  # fmt: skip
+        typer.echo(
+            "tcpe: warning: --compare-paper: no frame was compared with the ground truth, "
+            "so there is no Table 1 to set beside the paper's",
+            err=True,
+        )
     for item in result.items:  # each trial's warnings once, after the progress lines
         errors = item.errors
         segments = {} if errors is None else {e.segment: e for e in errors.segments or []}
         for w in _all_warnings(errors.warnings, segments) if errors is not None else []:
             typer.echo(f"tcpe: warning: {item.path}: {w}", err=True)
     for item in result.failures:
-        typer.echo(f"tcpe: error: {item.error}" if str(item.path) in item.error
-                   else f"tcpe: error: {item.path}: {item.error}", err=True)  # fmt: skip
+        typer.echo(
+            f"tcpe: error: {item.error}"
+            if str(item.path) in item.error
+            else f"tcpe: error: {item.path}: {item.error}",
+            err=True,
+        )
     if result.failures:
         typer.echo(f"tcpe: {len(result.failures)} of {len(result.items)} files failed", err=True)
         raise typer.Exit(1)
@@ -532,13 +742,20 @@ def _with_progress(job):
 
     console = Console(stderr=True)
     if not console.is_terminal:
+
         def plain(item, done, total):
             status = "failed" if item.error else "ok"
             console.print(f"[{done}/{total}] {item.path} {status}", highlight=False, markup=False)
 
         return job(plain)
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TimeElapsedColumn(), console=console, transient=True) as bar:  # fmt: skip
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    ) as bar:
         task = bar.add_task("trials", total=None)
 
         def update(item, done, total):

@@ -81,9 +81,7 @@ def run_on_dask(
     try:
         from dask.distributed import Client, as_completed
     except ImportError as exc:
-        raise SettingsError(
-            "--scheduler needs Dask: pip install 'tcpe-cli[dask]'"
-        ) from exc
+        raise SettingsError("--scheduler needs Dask: pip install 'tcpe-cli[dask]'") from exc
     try:
         client = Client(address, timeout=connect_timeout)
     except OSError as exc:

@@ -133,8 +133,10 @@ class OutputSet:
         for p in staged:  # every place is checked before the first file moves
             target = self.folder / p.name
             if target.is_dir() or (target.exists() and not target.is_file()):
-                raise OutputError(f"{target}: expected a file or nothing there, found a folder "
-                                  "or another kind of file; move it away")  # fmt: skip
+                raise OutputError(
+                    f"{target}: expected a file or nothing there, found a folder "
+                    "or another kind of file; move it away"
+                )
         # a Ctrl-C or SIGTERM from here on waits until the set has moved and the staging
         # folder is gone (output_set lets it through then)
         self._held.enter_context(signals_held())
@@ -143,7 +145,9 @@ class OutputSet:
             try:
                 os.replace(p, target)
             except OSError as exc:
-                raise OutputError(f"{target}: cannot write the file: {exc.strerror or exc}") from exc
+                raise OutputError(
+                    f"{target}: cannot write the file: {exc.strerror or exc}"
+                ) from exc
         written = {p.name for p in staged}
         removed = []
         for target in stale:
@@ -151,8 +155,9 @@ class OutputSet:
                 try:
                     target.unlink()
                 except OSError as exc:
-                    raise OutputError(f"{target}: cannot remove an earlier output: "
-                                      f"{exc.strerror or exc}") from exc  # fmt: skip
+                    raise OutputError(
+                        f"{target}: cannot remove an earlier output: {exc.strerror or exc}"
+                    ) from exc
                 removed.append(target)
         return removed
 
@@ -169,8 +174,10 @@ def signals_held() -> Iterator[None]:
         yield
         return
     arrived: list[int] = []
-    earlier = {sig: signal.signal(sig, lambda signum, frame: arrived.append(signum))
-               for sig in (signal.SIGINT, signal.SIGTERM)}  # fmt: skip
+    earlier = {
+        sig: signal.signal(sig, lambda signum, frame: arrived.append(signum))
+        for sig in (signal.SIGINT, signal.SIGTERM)
+    }
     try:
         yield
     finally:

@@ -167,14 +167,16 @@ class Settings:
 
     def _check_segments(self) -> None:
         if self.pose_method not in POSE_METHODS:
-            raise SettingsError(f"--pose-method: one of {', '.join(POSE_METHODS)}, got "
-                                f"'{self.pose_method}'")  # fmt: skip
+            raise SettingsError(
+                f"--pose-method: one of {', '.join(POSE_METHODS)}, got '{self.pose_method}'"
+            )
         if self.static_frames is not None:
             parse_frame_range(self.static_frames)
         if self.segments:
             if self.cluster is not None:
-                raise SettingsError("--cluster is the one-segment form of --segment: give "
-                                    "either, not both")  # fmt: skip
+                raise SettingsError(
+                    "--cluster is the one-segment form of --segment: give either, not both"
+                )
             if self.reference is not None and self.reference_given:
                 raise SettingsError(
                     "with --segment, --reference takes SEGMENT=SELECTION (each segment's own "
@@ -182,14 +184,20 @@ class Settings:
                 )
             object.__setattr__(self, "reference", None)  # the pendulum's default is not theirs
             if self.landmarks is not None:
-                raise SettingsError("with --segment, a landmark names its segment: "
-                                    "--landmark SEGMENT=SELECTION")  # fmt: skip
+                raise SettingsError(
+                    "with --segment, a landmark names its segment: --landmark SEGMENT=SELECTION"
+                )
         names = [segment.name for segment in self.segment_list()]
         for segment in self.segments:
-            if not segment.name or any(c in segment.name for c in "=:,") \
-                    or segment.name != segment.name.strip():  # fmt: skip
-                raise SettingsError(f"--segment: a segment's name is a word without '=', ':' "
-                                    f"or ',', got '{segment.name}'")  # fmt: skip
+            if (
+                not segment.name
+                or any(c in segment.name for c in "=:,")
+                or segment.name != segment.name.strip()
+            ):
+                raise SettingsError(
+                    f"--segment: a segment's name is a word without '=', ':' "
+                    f"or ',', got '{segment.name}'"
+                )
             if segment.markers is None:
                 raise SettingsError(f"--segment {segment.name}: name its markers")
             if names.count(segment.name) > 1:
@@ -202,17 +210,23 @@ class Settings:
                         f"{', '.join(names)}); a joint is PROXIMAL:DISTAL of two --segment"
                     )
             if joint.proximal == joint.distal:
-                raise SettingsError(f"--joint {joint.name}: a joint is between two segments, "
-                                    f"got {joint.proximal} twice")  # fmt: skip
+                raise SettingsError(
+                    f"--joint {joint.name}: a joint is between two segments, "
+                    f"got {joint.proximal} twice"
+                )
             check_sequence(joint.sequence, f"--joint {joint.name}")
             if [j.name for j in self.joints].count(joint.name) > 1:
                 raise SettingsError(f"--joint {joint.name} is given twice")
 
     @classmethod
-    def assemble(cls, *, segments: Mapping[str, Mapping[str, str | None]] | None = None,
-                 landmarks: Mapping[str, Sequence[str]] | None = None,
-                 joints: Sequence[tuple[str, str, str, str | None]] = (),
-                 **fields: Any) -> Settings:  # fmt: skip
+    def assemble(
+        cls,
+        *,
+        segments: Mapping[str, Mapping[str, str | None]] | None = None,
+        landmarks: Mapping[str, Sequence[str]] | None = None,
+        joints: Sequence[tuple[str, str, str, str | None]] = (),
+        **fields: Any,
+    ) -> Settings:
         """Settings from what the command line's and the Python API's options are made into.
 
         Parameters
@@ -233,22 +247,32 @@ class Settings:
         cluster_landmarks = None
         for name, values in (landmarks or {}).items():
             if name not in names:
-                hint = ("" if segments else
-                        f": without segments the one segment is named '{CLUSTER_SEGMENT}'")  # fmt: skip
-                raise SettingsError(f"--landmark {name}=...: no segment '{name}' (segments: "
-                                    f"{', '.join(names)}){hint}")  # fmt: skip
+                hint = (
+                    ""
+                    if segments
+                    else f": without segments the one segment is named '{CLUSTER_SEGMENT}'"
+                )
+                raise SettingsError(
+                    f"--landmark {name}=...: no segment '{name}' (segments: "
+                    f"{', '.join(names)}){hint}"
+                )
             if not segments:
                 cluster_landmarks = ",".join(values)
                 continue
             earlier = [segments[name]["landmarks"]] if segments[name].get("landmarks") else []
             segments[name]["landmarks"] = ",".join(earlier + list(values))
         return cls(
-            **fields, landmarks=cluster_landmarks,
-            segments=tuple(Segment(name, spec.get("markers"), spec.get("landmarks"),
-                                   spec.get("reference")) for name, spec in segments.items()),
-            joints=tuple(Joint(name, proximal, distal, *([seq] if seq else []))
-                         for name, proximal, distal, seq in joints),
-        )  # fmt: skip
+            **fields,
+            landmarks=cluster_landmarks,
+            segments=tuple(
+                Segment(name, spec.get("markers"), spec.get("landmarks"), spec.get("reference"))
+                for name, spec in segments.items()
+            ),
+            joints=tuple(
+                Joint(name, proximal, distal, *([seq] if seq else []))
+                for name, proximal, distal, seq in joints
+            ),
+        )
 
     def segment_list(self) -> tuple[Segment, ...]:
         """The segments to analyse: ``segments``, or the one segment of ``cluster``."""
@@ -315,8 +339,11 @@ def _options(segment: Segment) -> dict[str, str]:
     """How the options of a segment are named in messages."""
     if segment.name == CLUSTER_SEGMENT:
         return {"cluster": "--cluster", "reference": "--reference", "landmark": "--landmark"}
-    return {"cluster": f"--segment {segment.name}", "reference": f"--reference {segment.name}",
-            "landmark": f"--landmark {segment.name}"}  # fmt: skip
+    return {
+        "cluster": f"--segment {segment.name}",
+        "reference": f"--reference {segment.name}",
+        "landmark": f"--landmark {segment.name}",
+    }
 
 
 def _match(labels: Sequence[str], label: str) -> int | None:
@@ -326,8 +353,9 @@ def _match(labels: Sequence[str], label: str) -> int | None:
     return found[0] if len(found) == 1 else None
 
 
-def select(trial: Trial, settings: Settings, segment: Segment | None = None,
-           static: Trial | None = None) -> Selection:  # fmt: skip
+def select(
+    trial: Trial, settings: Settings, segment: Segment | None = None, static: Trial | None = None
+) -> Selection:
     """Resolve a segment's selections, the axis and the reference configuration against a trial.
 
     Parameters
@@ -350,8 +378,11 @@ def select(trial: Trial, settings: Settings, segment: Segment | None = None,
     segment = segment or settings.segment_list()[0]
     opt = _options(segment)
     labels, others = trial.labels, trial.other_points  # others: named only to be refused
-    reference = [] if segment.reference is None else parse_selection(
-        segment.reference, labels, opt["reference"], others=others)  # fmt: skip
+    reference = (
+        []
+        if segment.reference is None
+        else parse_selection(segment.reference, labels, opt["reference"], others=others)
+    )
     if segment.markers is None:
         cluster = [i for i in range(trial.n_markers) if i not in set(reference)]
     else:
@@ -364,8 +395,11 @@ def select(trial: Trial, settings: Settings, segment: Segment | None = None,
             )
     if len(cluster) > MAX_DEFAULT_CLUSTER and (segment.markers is None or settings.segments):
         n = len(cluster)
-        what = ("by default the cluster is every marker not in the reference, here"
-                if segment.markers is None else "the segment has")  # fmt: skip
+        what = (
+            "by default the cluster is every marker not in the reference, here"
+            if segment.markers is None
+            else "the segment has"
+        )
         raise SelectionError(
             f"{opt['cluster']}: {what} {n} markers ({n * (n - 1) * (n - 2) // 6:,} TCPEs), more "
             f"than {MAX_DEFAULT_CLUSTER}; a TCPE cluster is the markers of one body segment: "
@@ -396,29 +430,48 @@ def select(trial: Trial, settings: Settings, segment: Segment | None = None,
         )
     if segment.landmarks is not None:
         landmark_source = static if static is not None else trial
-        landmark_indices = parse_selection(segment.landmarks, landmark_source.labels,
-                                           opt["landmark"], others=landmark_source.other_points)
+        landmark_indices = parse_selection(
+            segment.landmarks,
+            landmark_source.labels,
+            opt["landmark"],
+            others=landmark_source.other_points,
+        )
         landmarks = tuple(landmark_source.labels[i] for i in landmark_indices)
-        clash = [name for name in landmarks if _match([labels[i] for i in cluster], name)
-                 is not None]  # fmt: skip
+        clash = [
+            name for name in landmarks if _match([labels[i] for i in cluster], name) is not None
+        ]
         if clash:
-            raise SelectionError(f"{opt['landmark']}: {', '.join(clash)} "
-                                 f"{'is' if len(clash) == 1 else 'are'} a marker of the "
-                                 "segment's cluster, not a landmark")  # fmt: skip
+            raise SelectionError(
+                f"{opt['landmark']}: {', '.join(clash)} "
+                f"{'is' if len(clash) == 1 else 'are'} a marker of the "
+                "segment's cluster, not a landmark"
+            )
     else:
         landmarks = ()
     measured = tuple(_match(labels, name) for name in landmarks)
     vector, axis_markers = parse_axis(settings.axis, labels, others=others)
     if static is not None:
-        selection = _static_selection(trial, settings, segment, static, cluster, reference,
-                                      axis_markers, vector, landmarks, measured)  # fmt: skip
+        selection = _static_selection(
+            trial,
+            settings,
+            segment,
+            static,
+            cluster,
+            reference,
+            axis_markers,
+            vector,
+            landmarks,
+            measured,
+        )
     else:
-        selection = _frame_selection(trial, settings, segment, cluster, reference, axis_markers,
-                                     vector, landmarks, measured)  # fmt: skip
+        selection = _frame_selection(
+            trial, settings, segment, cluster, reference, axis_markers, vector, landmarks, measured
+        )
     X = selection.configuration
     sv = np.linalg.svd(X - X.mean(0), compute_uv=False)
-    where = ("the static trial" if static is not None
-             else f"the reference frame {selection.ref_frame}")  # fmt: skip
+    where = (
+        "the static trial" if static is not None else f"the reference frame {selection.ref_frame}"
+    )
     if not sv[1] > 1e-6 * sv[0]:
         raise SettingsError(
             f"the cluster's markers ({opt['cluster']}) are collinear in {where}: no triangle has "
@@ -436,8 +489,9 @@ def select(trial: Trial, settings: Settings, segment: Segment | None = None,
     return selection
 
 
-def _static_selection(trial, settings, segment, static, cluster, reference, axis_markers,
-                      vector, landmarks, measured) -> Selection:  # fmt: skip
+def _static_selection(
+    trial, settings, segment, static, cluster, reference, axis_markers, vector, landmarks, measured
+) -> Selection:
     """The selection of a segment whose reference configuration is the static's."""
     labels = trial.labels
     frames = None if settings.static_frames is None else parse_frame_range(settings.static_frames)
@@ -445,25 +499,49 @@ def _static_selection(trial, settings, segment, static, cluster, reference, axis
     X, used = static_posture(static, names, frames=frames, name=segment.name)
     Y = None
     if reference:
-        Y = static_reference(static, [labels[i] for i in reference], frames=frames,
-                             name=f"{segment.name}, its truth markers")  # fmt: skip
+        Y = static_reference(
+            static,
+            [labels[i] for i in reference],
+            frames=frames,
+            name=f"{segment.name}, its truth markers",
+        )
     if vector is None:
         vector = _axis_from_markers(trial, axis_markers)
     n = len(cluster)
-    return Selection(cluster, reference, axis_markers, vector, None, None, segment.name,
-                     X[:n], Y, landmarks, X[n:], measured, used)  # fmt: skip
+    return Selection(
+        cluster,
+        reference,
+        axis_markers,
+        vector,
+        None,
+        None,
+        segment.name,
+        X[:n],
+        Y,
+        landmarks,
+        X[n:],
+        measured,
+        used,
+    )
 
 
-def _frame_selection(trial, settings, segment, cluster, reference, axis_markers, vector,
-                     landmarks, measured) -> Selection:  # fmt: skip
+def _frame_selection(
+    trial, settings, segment, cluster, reference, axis_markers, vector, landmarks, measured
+) -> Selection:
     """The selection of a segment whose reference configuration is a frame of the trial."""
     labels = trial.labels
     opt = _options(segment)
     landmark_indices = list(measured)  # landmarks are the trial's own markers here
     selected = sorted(set(cluster) | set(reference) | set(axis_markers) | set(landmark_indices))
     visible = ~trial.missing[:, selected]
-    options = ", ".join([opt["cluster"], *([opt["reference"]] if reference else []), "--axis",
-                         *([opt["landmark"]] if landmarks else [])])  # fmt: skip
+    options = ", ".join(
+        [
+            opt["cluster"],
+            *([opt["reference"]] if reference else []),
+            "--axis",
+            *([opt["landmark"]] if landmarks else []),
+        ]
+    )
     no_truth = ", or run without ground truth with --reference none" if reference else ""
     if settings.ref_frame is None:
         complete = np.flatnonzero(visible.all(-1))
@@ -505,9 +583,20 @@ def _frame_selection(trial, settings, segment, cluster, reference, axis_markers,
         vector = _axis_from_markers(trial, axis_markers)
     frame = trial.points[ref_index]
     Y = frame[reference] if reference else None
-    return Selection(cluster, reference, axis_markers, vector, ref_index,
-                     trial.first_frame + ref_index, segment.name, frame[cluster], Y, landmarks,
-                     frame[landmark_indices], measured)  # fmt: skip
+    return Selection(
+        cluster,
+        reference,
+        axis_markers,
+        vector,
+        ref_index,
+        trial.first_frame + ref_index,
+        segment.name,
+        frame[cluster],
+        Y,
+        landmarks,
+        frame[landmark_indices],
+        measured,
+    )
 
 
 def _axis_from_markers(trial: Trial, markers: list[int]) -> np.ndarray:
@@ -565,8 +654,10 @@ class TrialResult:
     deformable_unreliable: str | None = None
 
     def __repr__(self) -> str:
-        return (f"<TrialResult {self.selection.segment!r}: {self.trial.n_frames} frames, "
-                f"{len(self.tcpe_labels)} TCPEs, {len(self.warnings)} warnings>")
+        return (
+            f"<TrialResult {self.selection.segment!r}: {self.trial.n_frames} frames, "
+            f"{len(self.tcpe_labels)} TCPEs, {len(self.warnings)} warnings>"
+        )
 
     @property
     def deformable(self) -> np.ndarray:
@@ -596,8 +687,7 @@ class Analysis:
     tcpe_labels: list[str]
     notes: tuple[str, ...] = ()
 
-    def metadata(self, *, source_sha256: str | None = None, source_name: str | None = None
-                 ) -> dict:  # fmt: skip
+    def metadata(self, *, source_sha256: str | None = None, source_name: str | None = None) -> dict:
         """The settings and selection the outputs record (the Parquet files' key-value metadata).
 
         Parameters
@@ -658,10 +748,14 @@ class Analysis:
 
         def kept():
             for chunk in iter_chunks(
-                points, reference, selection.axis, true_points=true_points,
+                points,
+                reference,
+                selection.axis,
+                true_points=true_points,
                 true_reference=true_reference,
-                settings=replace(self.settings.engine(), threads=threads), keep_tcpes=want_tcpes,
-            ):  # fmt: skip
+                settings=replace(self.settings.engine(), threads=threads),
+                keep_tcpes=want_tcpes,
+            ):
                 if on_chunk is not None:
                     on_chunk(chunk)
                 if want_tcpes and not keep_tcpes:  # keep only the per-frame results
@@ -678,8 +772,10 @@ class Analysis:
             few = int(((~trial.missing[:, selection.reference]).sum(-1) < 3).sum())
         notes += _share_warnings(result, unavailable, few)
         if trial.n_frames == 1 and selection.ref_index is not None:
-            notes.append("the trial has a single frame, which is its own reference frame: "
-                         "every rotation is the identity")  # fmt: skip
+            notes.append(
+                "the trial has a single frame, which is its own reference frame: "
+                "every rotation is the identity"
+            )
         unreliable = None
         if "HD" in unavailable:
             unreliable = "HD is not available, nor ||E||_HD: no frame can be called deformable"
@@ -695,22 +791,35 @@ class Analysis:
                 + (f", {least:.1e} at least" if least < ref else "")
                 + f", below {HD_CONDITIONING_LIMIT:g}), so "
                 "||E||_HD and the HD rotation magnify marker noise and soft-tissue motion"
-                + (f": HD and the deformable frames (||E||_HD > "
-                   f"{self.settings.deformable_strain:g}) are unreliable" if flagged
-                   else " in those frames")
-            )  # fmt: skip
+                + (
+                    f": HD and the deformable frames (||E||_HD > "
+                    f"{self.settings.deformable_strain:g}) are unreliable"
+                    if flagged
+                    else " in those frames"
+                )
+            )
             if flagged:
                 unreliable = (
                     f"the homogeneous fit is ill-conditioned in {k} of {n} frames with an HD "
                     "estimate (the cluster is nearly planar): there ||E||_HD measures magnified "
                     "noise and soft-tissue motion more than the cluster's deformation"
                 )
-        return TrialResult(trial, self.settings, selection, result, self.tcpe_labels, notes,
-                           unavailable, conditioning, unreliable)  # fmt: skip
+        return TrialResult(
+            trial,
+            self.settings,
+            selection,
+            result,
+            self.tcpe_labels,
+            notes,
+            unavailable,
+            conditioning,
+            unreliable,
+        )
 
 
-def prepare(trial: Trial, settings: Settings, *, segment: Segment | None = None,
-            static: Trial | None = None) -> Analysis:  # fmt: skip
+def prepare(
+    trial: Trial, settings: Settings, *, segment: Segment | None = None, static: Trial | None = None
+) -> Analysis:
     """Resolve the settings against a trial: the pipeline's entry point, one segment at a time
     (:func:`prepare_segments` for all).
 
@@ -766,8 +875,10 @@ def _static_notes(trial: Trial, static: Trial, selection: Selection) -> list[str
     shape differs from the trial's more than soft tissue moves it."""
     notes = []
     if not np.isclose(static.rate, trial.rate, rtol=1e-6):
-        notes.append(f"the static trial is recorded at {static.rate:g} Hz and the trial at "
-                     f"{trial.rate:g} Hz: is the static of this session?")  # fmt: skip
+        notes.append(
+            f"the static trial is recorded at {static.rate:g} Hz and the trial at "
+            f"{trial.rate:g} Hz: is the static of this session?"
+        )
     X = selection.configuration
     i, j = np.triu_indices(len(X), 1)
     in_static = np.linalg.norm(X[i] - X[j], axis=-1)
@@ -792,15 +903,19 @@ def _static_notes(trial: Trial, static: Trial, selection: Selection) -> list[str
     return notes
 
 
-def prepare_segments(trial: Trial, settings: Settings, *, static: Trial | None = None
-                     ) -> tuple[Analysis, ...]:  # fmt: skip
+def prepare_segments(
+    trial: Trial, settings: Settings, *, static: Trial | None = None
+) -> tuple[Analysis, ...]:
     """Every segment of the settings resolved against a trial (:func:`prepare`), in order;
     each names its segment in its errors (they carry no path)."""
     if static is None and settings.static_frames is not None:
-        raise SettingsError("--static-frames chooses the frames of a static trial: give the "
-                            "static with --static")  # fmt: skip
-    return tuple(prepare(trial, settings, segment=segment, static=static)
-                 for segment in settings.segment_list())  # fmt: skip
+        raise SettingsError(
+            "--static-frames chooses the frames of a static trial: give the static with --static"
+        )
+    return tuple(
+        prepare(trial, settings, segment=segment, static=static)
+        for segment in settings.segment_list()
+    )
 
 
 def analyse_trial(
@@ -895,7 +1010,6 @@ def split_tcpe_name(name: str) -> list[str]:
         i += 1
 
 
-
 @dataclass(frozen=True)
 class Rigidity:
     """How near the reference markers are to a rigid body: the pair of them whose distance
@@ -978,8 +1092,10 @@ def _unavailable_methods(selection: Selection, result: ClusterResult) -> dict[st
     out: dict[str, str] = {}
     n_markers = len(selection.cluster)
     if n_markers < 4:
-        out["HD"] = (f"the homogeneous fit (eq. 22) needs at least 4 cluster markers; this "
-                     f"cluster has {n_markers}")  # fmt: skip
+        out["HD"] = (
+            f"the homogeneous fit (eq. 22) needs at least 4 cluster markers; this "
+            f"cluster has {n_markers}"
+        )
     elif result.HD_conditioning is not None:
         ratio = _reference_conditioning(selection, result)
         if not ratio > COPLANAR_TOL:
@@ -1020,8 +1136,11 @@ def _hd_conditioning(selection: Selection, result: ClusterResult) -> dict[str, f
     }
 
 
-def _share_warnings(result: ClusterResult, unavailable: dict[str, str] | None = None,
-                    few_reference: int | None = None) -> list[str]:  # fmt: skip
+def _share_warnings(
+    result: ClusterResult,
+    unavailable: dict[str, str] | None = None,
+    few_reference: int | None = None,
+) -> list[str]:
     """Warnings for estimates missing in a large share of the frames (methods not available
     are said so elsewhere); ``few_reference``: frames with fewer than 3 reference markers."""
     counts, n = result.counts, result.n_frames
@@ -1032,9 +1151,15 @@ def _share_warnings(result: ClusterResult, unavailable: dict[str, str] | None = 
         rest = counts["no_true"] - few
         parts = [f"{few} with fewer than 3 reference markers visible"] if few else []
         parts += [f"{rest} with the visible reference markers collinear"] if rest else []
-        no_true += f" ({', '.join(parts)})" if len(parts) > 1 else (
-            " (fewer than 3 reference markers visible)" if few
-            else " (the visible reference markers collinear)")  # fmt: skip
+        no_true += (
+            f" ({', '.join(parts)})"
+            if len(parts) > 1
+            else (
+                " (fewer than 3 reference markers visible)"
+                if few
+                else " (the visible reference markers collinear)"
+            )
+        )
     what = {
         "no_tcpe_estimate": "had no TCPE estimate (fewer than min_group valid TCPEs)",
         "no_HD": "had no homogeneous-deformation estimate",
@@ -1042,7 +1167,9 @@ def _share_warnings(result: ClusterResult, unavailable: dict[str, str] | None = 
         "no_true": no_true,
         "not_converged": "had a Karcher mean that did not converge",
     }
-    return [f"{counts[k]} of {n} frames {text}" for k, text in what.items()
-            if _COUNT_METHODS.get(k) not in unavailable
-            and (counts.get(k, 0) > SHARE_WARNING * n
-                 or (k == "not_converged" and counts.get(k, 0)))]  # fmt: skip
+    return [
+        f"{counts[k]} of {n} frames {text}"
+        for k, text in what.items()
+        if _COUNT_METHODS.get(k) not in unavailable
+        and (counts.get(k, 0) > SHARE_WARNING * n or (k == "not_converged" and counts.get(k, 0)))
+    ]

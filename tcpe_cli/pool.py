@@ -84,8 +84,9 @@ def _watch(lifeline: Connection) -> None:
 class _Worker:
     def __init__(self, context, lifeline: Connection, work: Callable[..., Any]):
         self.conn, child = context.Pipe()
-        self.process = context.Process(target=_worker_main, args=(child, lifeline, work),
-                                       daemon=True, name="tcpe-worker")  # fmt: skip
+        self.process = context.Process(
+            target=_worker_main, args=(child, lifeline, work), daemon=True, name="tcpe-worker"
+        )
         self.process.start()
         child.close()
         self.key: Any = None  # the task it runs, or None when idle

@@ -41,8 +41,16 @@ if TYPE_CHECKING:
     from .bodies import JointResult, SegmentPoints
     from .output.figure_data import FigureData
 
-__all__ = ["EXPORTS", "RunOptions", "RunProgress", "TrialProducts", "poses_asked",
-           "process_file", "trial_metadata", "trial_products"]
+__all__ = [
+    "EXPORTS",
+    "RunOptions",
+    "RunProgress",
+    "TrialProducts",
+    "poses_asked",
+    "process_file",
+    "trial_metadata",
+    "trial_products",
+]
 
 #: The formats --export writes.
 EXPORTS = ("c3d", "trc")
@@ -80,8 +88,10 @@ class RunOptions:
         object.__setattr__(self, "export", tuple(dict.fromkeys(self.export)))
         unknown = [e for e in self.export if e not in EXPORTS]
         if unknown:
-            raise SettingsError(f"--export: {', '.join(unknown)} is not a format; give one or "
-                                f"more of {', '.join(EXPORTS)}, as 'c3d,trc'")  # fmt: skip
+            raise SettingsError(
+                f"--export: {', '.join(unknown)} is not a format; give one or "
+                f"more of {', '.join(EXPORTS)}, as 'c3d,trc'"
+            )
         if self.threads is not None and self.threads < 1:
             raise SettingsError(f"--threads must be at least 1, got {self.threads}")
         if not self.parse_timeout > 0:
@@ -154,8 +164,10 @@ def process_file(
     stem = stem if stem is not None else path.stem
     out = Path(out_dir) if out_dir is not None else path.parent
     if options.triangles and len(settings.segments) > 1:
-        raise SettingsError("--triangles writes the per-TCPE table of one cluster: analyse one "
-                            "segment at a time (one --segment, or --cluster) to keep its TCPEs")  # fmt: skip
+        raise SettingsError(
+            "--triangles writes the per-TCPE table of one cluster: analyse one "
+            "segment at a time (one --segment, or --cluster) to keep its TCPEs"
+        )
     if reading is None:
         trial = read_trial(path, parse_timeout=options.parse_timeout)
     else:
@@ -165,8 +177,9 @@ def process_file(
         static = _read_static(options.static, options.parse_timeout)
     analyses = prepare_segments(trial, settings, static=static)
     poses = poses_asked(settings, static=static is not None, export=bool(options.export))
-    metadata = trial_metadata(analyses, static=static, poses=poses, source_sha256=sha256_of(path),
-                              source_name=source_name)  # fmt: skip
+    metadata = trial_metadata(
+        analyses, static=static, poses=poses, source_sha256=sha256_of(path), source_name=source_name
+    )
     done = None
     try:
         with output_set(out) as outputs:
@@ -195,8 +208,14 @@ def _read_static_once(path: str, mtime_ns: int, size: int, parse_timeout: float)
     return read_trial(Path(path), parse_timeout=parse_timeout)
 
 
-def trial_metadata(analyses: tuple[Analysis, ...], *, static: Trial | None, poses: bool,
-                   source_sha256: str | None, source_name: str | None) -> dict:  # fmt: skip
+def trial_metadata(
+    analyses: tuple[Analysis, ...],
+    *,
+    static: Trial | None,
+    poses: bool,
+    source_sha256: str | None,
+    source_name: str | None,
+) -> dict:
     """The settings and selections the outputs record: one segment's as before segments
     existed; several under 'segments'; the static (its file's name and checksum), the pose
     method and the joints where there are some."""
@@ -207,22 +226,24 @@ def trial_metadata(analyses: tuple[Analysis, ...], *, static: Trial | None, pose
         for key in first.selection.describe(first.trial):
             metadata.pop(key, None)
         version = metadata.pop("tcpe_cli_version")
-        metadata["segments"] = {a.selection.segment: a.selection.describe(a.trial)
-                                for a in analyses}  # fmt: skip
+        metadata["segments"] = {
+            a.selection.segment: a.selection.describe(a.trial) for a in analyses
+        }
         metadata["tcpe_cli_version"] = version
     if static is not None:
         source = Path(static.source) if static.source is not None else None
         metadata["static"] = {
             "source": source.name if source is not None else None,
-            "source_sha256": sha256_of(source) if source is not None and source.is_file()
-            else None,
+            "source_sha256": sha256_of(source) if source is not None and source.is_file() else None,
             "frames": settings.static_frames,
-        }  # fmt: skip
+        }
     if poses:
         metadata["pose_method"] = settings.pose_method
     if settings.joints:
-        metadata["joints"] = {j.name: {"proximal": j.proximal, "distal": j.distal,
-                                       "sequence": j.sequence} for j in settings.joints}  # fmt: skip
+        metadata["joints"] = {
+            j.name: {"proximal": j.proximal, "distal": j.distal, "sequence": j.sequence}
+            for j in settings.joints
+        }
     return metadata
 
 
@@ -287,9 +308,13 @@ class TrialProducts:
         if not self.segmented:
             return frame_table(self.results[0], self.metadata)
         # a column's metadata is one for all segments: each one's flag is its own
-        metadata = {**self.metadata, "segments": {
-            name: {**described, "deformable_unreliable": tr.deformable_unreliable}
-            for (name, described), tr in zip(self.metadata["segments"].items(), self.results)}}  # fmt: skip
+        metadata = {
+            **self.metadata,
+            "segments": {
+                name: {**described, "deformable_unreliable": tr.deformable_unreliable}
+                for (name, described), tr in zip(self.metadata["segments"].items(), self.results)
+            },
+        }
         return segments_frame_table(self.results, metadata)
 
     def markers_table(self) -> pa.Table:
@@ -303,8 +328,9 @@ class TrialProducts:
         return joints_table(self.joints, trial.frames, trial.times, self.metadata)
 
 
-def trial_products(results: list[TrialResult], metadata: dict, stem: str, *,
-                   poses: bool) -> TrialProducts:  # fmt: skip
+def trial_products(
+    results: list[TrialResult], metadata: dict, stem: str, *, poses: bool
+) -> TrialProducts:
     """A trial's errors, reconstructed points and joints from its segments' results.
 
     Parameters
@@ -333,12 +359,21 @@ def trial_products(results: list[TrialResult], metadata: dict, stem: str, *,
         e.warnings = [w for w in e.warnings if w not in trial.warnings]
         e.reader_warnings = 0
     container = TrialErrors(
-        trial=stem, frames=trial.n_frames, errors={}, deformable=errors[0].deformable[:0],
-        angle_min={}, angle_max={}, deformation={}, counts={}, has_reference=False,
-        deformable_rule=errors[0].deformable_rule, warnings=list(trial.warnings),
-        reader_warnings=len(trial.warnings), segments=errors,
+        trial=stem,
+        frames=trial.n_frames,
+        errors={},
+        deformable=errors[0].deformable[:0],
+        angle_min={},
+        angle_max={},
+        deformation={},
+        counts={},
+        has_reference=False,
+        deformable_rule=errors[0].deformable_rule,
+        warnings=list(trial.warnings),
+        reader_warnings=len(trial.warnings),
+        segments=errors,
         joints=joint_summary(joints) if joints else None,
-    )  # fmt: skip
+    )
     return TrialProducts(results, container, points, joints, metadata)
 
 
@@ -349,14 +384,19 @@ def _pose_gaps(points: SegmentPoints, n_markers: int) -> list[str]:
     lost = int((measured & ~np.isfinite(points.reconstructed[:, 0]).all(-1)).sum())
     if not lost:
         return []
-    return [(f"{lost} of {int(measured.sum())} frames with markers measured have no "
+    return [
+        (
+            f"{lost} of {int(measured.sum())} frames with markers measured have no "
             f"{points.method} pose: the reconstructed markers and landmarks (and an exported "
             "marker) are gaps there; --pose-method RB or a smaller --min-group gives a pose in "
-            "more frames")]
+            "more frames"
+        )
+    ]
 
 
-def _write_products(products: TrialProducts, staged: OutputPaths, final: OutputPaths,
-                    options: RunOptions) -> list[Path]:  # fmt: skip
+def _write_products(
+    products: TrialProducts, staged: OutputPaths, final: OutputPaths, options: RunOptions
+) -> list[Path]:
     """Write the tables and exports into ``staged``; return their ``final`` paths."""
     trial = products.results[0].trial
     write_table(products.frames_table(), staged.frames)
@@ -374,23 +414,37 @@ def _write_products(products: TrialProducts, staged: OutputPaths, final: OutputP
     if "c3d" in options.export:
         from .output.c3d_export import write_c3d_export  # ezc3d only when exporting
 
-        write_c3d_export(staged.c3d, source=trial.source if _is_c3d(trial) else None,
-                         labels=trial.labels, points=trial.points, rate=trial.rate,
-                         first_frame=trial.first_frame, replaced=exported.replaced,
-                         added=exported.added, parameters=_c3d_parameters(products.metadata))  # fmt: skip
+        write_c3d_export(
+            staged.c3d,
+            source=trial.source if _is_c3d(trial) else None,
+            labels=trial.labels,
+            points=trial.points,
+            rate=trial.rate,
+            first_frame=trial.first_frame,
+            replaced=exported.replaced,
+            added=exported.added,
+            parameters=_c3d_parameters(products.metadata),
+        )
         written.append(final.c3d)
     if "trc" in options.export:
         labels, xyz = exported.trc_points(trial)
-        write_trc(staged.trc, labels=labels, points=xyz, rate=trial.rate,
-                  first_frame=trial.first_frame)  # fmt: skip
+        write_trc(
+            staged.trc, labels=labels, points=xyz, rate=trial.rate, first_frame=trial.first_frame
+        )
         written.append(final.trc)
     return written
 
 
 def _write_set(
-    outputs: OutputSet, out: Path, stem: str, analyses: tuple[Analysis, ...], metadata: dict,
-    options: RunOptions, progress: RunProgress | None, poses: bool,
-) -> tuple[TrialErrors, Report]:  # fmt: skip
+    outputs: OutputSet,
+    out: Path,
+    stem: str,
+    analyses: tuple[Analysis, ...],
+    metadata: dict,
+    options: RunOptions,
+    progress: RunProgress | None,
+    poses: bool,
+) -> tuple[TrialErrors, Report]:
     """Run the engine on every segment and write every output of the trial into ``outputs``
     (with ``poses``, the reconstructed points: :func:`poses_asked`); then commit it."""
     settings = analyses[0].settings
@@ -401,8 +455,7 @@ def _write_set(
     if progress is not None:
         progress.started(analyses[0])
     for k, analysis in enumerate(analyses):
-        tr, summary = _run_segment(analysis, staged, metadata, options, progress, k,
-                                   len(analyses))  # fmt: skip
+        tr, summary = _run_segment(analysis, staged, metadata, options, progress, k, len(analyses))
         results.append(tr)
         summaries.append(summary)
     products = trial_products(results, metadata, stem, poses=poses)
@@ -430,9 +483,15 @@ def _write_set(
     return errors, report
 
 
-def _run_segment(analysis: Analysis, staged: OutputPaths, metadata: dict, options: RunOptions,
-                 progress: RunProgress | None, k: int, n_segments: int
-                 ) -> tuple[TrialResult, FigureData | None]:  # fmt: skip
+def _run_segment(
+    analysis: Analysis,
+    staged: OutputPaths,
+    metadata: dict,
+    options: RunOptions,
+    progress: RunProgress | None,
+    k: int,
+    n_segments: int,
+) -> tuple[TrialResult, FigureData | None]:
     """Run the engine on one segment, streaming what its chunks feed: the per-TCPE table (one
     segment only), the progress, the figures' summary."""
     trial = analysis.trial
@@ -440,8 +499,13 @@ def _run_segment(analysis: Analysis, staged: OutputPaths, metadata: dict, option
     with ExitStack() as stack:
         listeners = []
         if triangles:  # streamed chunk by chunk while the engine runs
-            listeners.append(stack.enter_context(TriangleTableWriter(
-                staged.triangles, analysis.tcpe_labels, trial.first_frame, metadata)).write)  # fmt: skip
+            listeners.append(
+                stack.enter_context(
+                    TriangleTableWriter(
+                        staged.triangles, analysis.tcpe_labels, trial.first_frame, metadata
+                    )
+                ).write
+            )
         if progress is not None:
             done = k * trial.n_frames
             total = n_segments * trial.n_frames
@@ -452,7 +516,10 @@ def _run_segment(analysis: Analysis, staged: OutputPaths, metadata: dict, option
 
             summary = FigureSummary(trial.times, len(analysis.tcpe_labels))
             listeners.append(summary.add)
-        tr = analysis.run(on_chunk=_each(listeners), keep_tcpes=False,
-                          threads=options.threads,
-                          chunk_tcpes=triangles or options.plots)  # fmt: skip
+        tr = analysis.run(
+            on_chunk=_each(listeners),
+            keep_tcpes=False,
+            threads=options.threads,
+            chunk_tcpes=triangles or options.plots,
+        )
     return tr, None if summary is None else summary.result()

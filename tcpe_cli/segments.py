@@ -471,8 +471,12 @@ class CardanAngles(NamedTuple):
 
 def check_sequence(sequence: str, option: str = "--joint") -> None:
     """Refuse a sequence :func:`cardan_angles` does not take (SettingsError naming ``option``)."""
-    if not (len(sequence) == 3 and set(sequence) <= set("XYZ")
-            and sequence[0] != sequence[1] and sequence[1] != sequence[2]):  # fmt: skip
+    if not (
+        len(sequence) == 3
+        and set(sequence) <= set("XYZ")
+        and sequence[0] != sequence[1]
+        and sequence[1] != sequence[2]
+    ):
         raise SettingsError(
             f"{option}: a joint's sequence is three of X, Y, Z in upper case (intrinsic "
             f"axes), no axis twice in a row, as 'YXZ' (Cardan) or 'YXY' (Euler), got '{sequence}'"

@@ -82,8 +82,9 @@ def _refuse_other_point(token: str, others: Mapping[str, Sequence[str]], option:
         )
 
 
-def _find_label(token: str, labels: tuple[str, ...], option: str,
-                others: Mapping[str, Sequence[str]]) -> int:  # fmt: skip
+def _find_label(
+    token: str, labels: tuple[str, ...], option: str, others: Mapping[str, Sequence[str]]
+) -> int:
     matches, other = label_matches(token, labels)
     if not matches and other:
         raise SelectionError(
@@ -97,17 +98,24 @@ def _find_label(token: str, labels: tuple[str, ...], option: str,
         raise SelectionError(f"{option}: marker '{token}' is ambiguous: it matches {names}")
     _refuse_other_point(token, others, option)
     close = difflib.get_close_matches(token, labels, n=3, cutoff=0.6)
-    close += [c for c in difflib.get_close_matches(bare_label(token), [bare_label(s) for s in labels])
-              if c not in close]  # fmt: skip
+    close += [
+        c
+        for c in difflib.get_close_matches(bare_label(token), [bare_label(s) for s in labels])
+        if c not in close
+    ]
     hint = f" Did you mean {', '.join(close[:3])}?" if close else ""
     raise SelectionError(
-        f"{option}: no marker '{token}' in this trial.{hint} "
-        f"Available: {', '.join(labels)}"
+        f"{option}: no marker '{token}' in this trial.{hint} Available: {', '.join(labels)}"
     )
 
 
-def parse_selection(text: str, labels: tuple[str, ...] | list[str], option: str = "selection",
-                    *, others: Mapping[str, Sequence[str]] | None = None) -> list[int]:  # fmt: skip
+def parse_selection(
+    text: str,
+    labels: tuple[str, ...] | list[str],
+    option: str = "selection",
+    *,
+    others: Mapping[str, Sequence[str]] | None = None,
+) -> list[int]:
     """Marker indices (0-based) of a selection, in the order given.
 
     Parameters
@@ -158,14 +166,19 @@ def parse_selection(text: str, labels: tuple[str, ...] | list[str], option: str 
     seen: set[int] = set()
     for i in indices:
         if i in seen:
-            raise SelectionError(f"{option}: marker '{labels[i]}' (number {i + 1}) is selected twice")
+            raise SelectionError(
+                f"{option}: marker '{labels[i]}' (number {i + 1}) is selected twice"
+            )
         seen.add(i)
     return indices
 
 
-def parse_axis(text: str, labels: tuple[str, ...] | list[str], *,
-               others: Mapping[str, Sequence[str]] | None = None
-               ) -> tuple[np.ndarray | None, list[int]]:  # fmt: skip
+def parse_axis(
+    text: str,
+    labels: tuple[str, ...] | list[str],
+    *,
+    others: Mapping[str, Sequence[str]] | None = None,
+) -> tuple[np.ndarray | None, list[int]]:
     """The axis option: a lab axis ('x', 'y', 'z'), a vector ('0,1,0') or two markers.
 
     Parameters
@@ -203,7 +216,9 @@ def parse_axis(text: str, labels: tuple[str, ...] | list[str], *,
             raise SelectionError(f"--axis: the vector '{text}' has no direction")
         return v / norm, []
     tokens = [t.strip() for t in text.split(",")]
-    if _NUMBERS.match(text) and not all(t in labels or t in map(bare_label, labels) for t in tokens):
+    if _NUMBERS.match(text) and not all(
+        t in labels or t in map(bare_label, labels) for t in tokens
+    ):
         raise SelectionError(
             f"--axis: a vector needs three components x,y,z (as '0,1,0'), got {len(tokens)} in "
             f"'{text}'; or give two markers, or a lab axis x, y or z"

@@ -40,19 +40,55 @@ TABLE_METHODS = ("all", "combined", "E", "dphi", "HD", "RB")
 
 #: Solav, Rubin & Wolf (2014), Table 1: 25 pendulum cycles of five trials (degrees).
 PAPER_TABLE1 = {
-    "all": {"error_min": -6.28, "error_max": 21.23, "rmse": 3.56, "rmse_deformable": 8.92,
-            "improvement_pct": 0.0, "improvement_deformable_pct": 0.0},
-    "combined": {"error_min": -4.19, "error_max": 15.31, "rmse": 2.70, "rmse_deformable": 6.42,
-                 "improvement_pct": 24.2, "improvement_deformable_pct": 27.9},
-    "E": {"error_min": -4.03, "error_max": 20.14, "rmse": 2.78, "rmse_deformable": 6.56,
-          "improvement_pct": 21.8, "improvement_deformable_pct": 26.4},
-    "dphi": {"error_min": -4.25, "error_max": 17.69, "rmse": 3.09, "rmse_deformable": 7.72,
-             "improvement_pct": 13.2, "improvement_deformable_pct": 13.5},
-    "HD": {"error_min": -5.09, "error_max": 19.74, "rmse": 3.34, "rmse_deformable": 8.38,
-           "improvement_pct": 6.3, "improvement_deformable_pct": 6.1},
-    "RB": {"error_min": -4.55, "error_max": 19.58, "rmse": 3.32, "rmse_deformable": 8.44,
-           "improvement_pct": 6.7, "improvement_deformable_pct": 5.3},
-}  # fmt: skip
+    "all": {
+        "error_min": -6.28,
+        "error_max": 21.23,
+        "rmse": 3.56,
+        "rmse_deformable": 8.92,
+        "improvement_pct": 0.0,
+        "improvement_deformable_pct": 0.0,
+    },
+    "combined": {
+        "error_min": -4.19,
+        "error_max": 15.31,
+        "rmse": 2.70,
+        "rmse_deformable": 6.42,
+        "improvement_pct": 24.2,
+        "improvement_deformable_pct": 27.9,
+    },
+    "E": {
+        "error_min": -4.03,
+        "error_max": 20.14,
+        "rmse": 2.78,
+        "rmse_deformable": 6.56,
+        "improvement_pct": 21.8,
+        "improvement_deformable_pct": 26.4,
+    },
+    "dphi": {
+        "error_min": -4.25,
+        "error_max": 17.69,
+        "rmse": 3.09,
+        "rmse_deformable": 7.72,
+        "improvement_pct": 13.2,
+        "improvement_deformable_pct": 13.5,
+    },
+    "HD": {
+        "error_min": -5.09,
+        "error_max": 19.74,
+        "rmse": 3.34,
+        "rmse_deformable": 8.38,
+        "improvement_pct": 6.3,
+        "improvement_deformable_pct": 6.1,
+    },
+    "RB": {
+        "error_min": -4.55,
+        "error_max": 19.58,
+        "rmse": 3.32,
+        "rmse_deformable": 8.44,
+        "improvement_pct": 6.7,
+        "improvement_deformable_pct": 5.3,
+    },
+}
 
 #: The deformation measures a report gives the maximum of.
 DEFORMATION_KEYS = ("E_max_all", "E_max_combined", "E_HD_max", "dphi_max_all", "dphi_max_combined")
@@ -76,10 +112,12 @@ class ReportKind(Enum):
 
 #: The sentence each kind of report without errors says instead, and its key in the JSON report.
 _NOTES = {
-    ReportKind.ANGLES: ("no_reference",
-                        "no reference markers (--reference none): no error can be computed"),
+    ReportKind.ANGLES: (
+        "no_reference",
+        "no reference markers (--reference none): no error can be computed",
+    ),
     ReportKind.EMPTY: ("no_trial", "no trial could be processed"),
-}  # fmt: skip
+}
 
 
 @dataclass
@@ -337,9 +375,13 @@ def table1(te: list[TrialErrors], name: str, *, warnings: list[str] | None = Non
     unavailable = _pooled_reasons(te, lambda t: t.unavailable)
     available = [m for m in TABLE_METHODS if m not in unavailable]
     compared = [_compared(t, available) if has_reference else None for t in te]
-    deformable = np.concatenate(
-        [t.deformable if c is None else t.deformable[c] for t, c in zip(te, compared)]
-    ) if te else np.zeros(0, bool)  # fmt: skip
+    deformable = (
+        np.concatenate(
+            [t.deformable if c is None else t.deformable[c] for t, c in zip(te, compared)]
+        )
+        if te
+        else np.zeros(0, bool)
+    )
     methods: dict[str, dict[str, float]] = {}
     if not te:
         kind = ReportKind.EMPTY
@@ -379,8 +421,9 @@ def table1(te: list[TrialErrors], name: str, *, warnings: list[str] | None = Non
         deformable_frames=int(deformable.sum()),
         deformable_rule=te[0].deformable_rule if te else "",
         methods=methods,
-        deformation={k: _nanmax(np.array([t.deformation[k] for t in te]))
-                     for k in DEFORMATION_KEYS},
+        deformation={
+            k: _nanmax(np.array([t.deformation[k] for t in te])) for k in DEFORMATION_KEYS
+        },
         frames_without={k: sum(t.counts.get(k, 0) for t in te) for k in WITHOUT_KEYS},
         warnings=None if warnings is None else list(warnings),
         unavailable=unavailable,
@@ -398,8 +441,9 @@ def _compared(t: TrialErrors, methods: list[str]) -> np.ndarray:
     return np.isfinite(np.stack([t.errors[m] for m in methods])).all(0)
 
 
-def _pooled_reasons(te: list[TrialErrors], reasons: Callable[[TrialErrors], dict[str, str]]
-                    ) -> dict[str, str]:  # fmt: skip
+def _pooled_reasons(
+    te: list[TrialErrors], reasons: Callable[[TrialErrors], dict[str, str]]
+) -> dict[str, str]:
     """key -> why, pooled over trials: the trial's own reason where one trial has it, or every
     trial the same; otherwise in how many trials, and theirs."""
     out: dict[str, str] = {}
@@ -429,8 +473,9 @@ def _pooled_conditioning(te: list[TrialErrors]) -> dict[str, float]:
     }
 
 
-def trial_report(te: TrialErrors, name: str | None = None, *,
-                 warnings: list[str] | None = None) -> Report:  # fmt: skip
+def trial_report(
+    te: TrialErrors, name: str | None = None, *, warnings: list[str] | None = None
+) -> Report:
     """A trial's report: its Table 1 (:func:`table1`), or, for a trial of several segments,
     a SEGMENTS report of each segment's Table 1 and poses, and the joints."""
     name = name or te.trial
@@ -445,12 +490,27 @@ def trial_report(te: TrialErrors, name: str | None = None, *,
     return _segments_report(name, te.frames, segments, warnings, te.joints)
 
 
-def _segments_report(name: str, frames: int, segments: dict[str, Report],
-                     warnings: list[str] | None, joints: dict | None = None) -> Report:  # fmt: skip
-    return Report(kind=ReportKind.SEGMENTS, trial=name, frames=frames, frames_compared=0,
-                  deformable_frames=0, deformable_rule="", methods={}, deformation={},
-                  frames_without={}, warnings=None if warnings is None else list(warnings),
-                  segments=segments, joints=joints)  # fmt: skip
+def _segments_report(
+    name: str,
+    frames: int,
+    segments: dict[str, Report],
+    warnings: list[str] | None,
+    joints: dict | None = None,
+) -> Report:
+    return Report(
+        kind=ReportKind.SEGMENTS,
+        trial=name,
+        frames=frames,
+        frames_compared=0,
+        deformable_frames=0,
+        deformable_rule="",
+        methods={},
+        deformation={},
+        frames_without={},
+        warnings=None if warnings is None else list(warnings),
+        segments=segments,
+        joints=joints,
+    )
 
 
 def pooled_report(te: list[TrialErrors], failures: list[tuple[str, str]] | None = None) -> Report:
@@ -459,11 +519,18 @@ def pooled_report(te: list[TrialErrors], failures: list[tuple[str, str]] | None 
     trials) and each trial's own (:func:`trial_report`)."""
     if te and te[0].segments is not None:
         names = [seg.segment for seg in te[0].segments]
-        segments = {name: pooled_report([s for t in te for s in t.segments if s.segment == name])
-                    for name in names}  # fmt: skip
+        segments = {
+            name: pooled_report([s for t in te for s in t.segments if s.segment == name])
+            for name in names
+        }
         joints = [t.joints for t in te if t.joints]
-        report = _segments_report("pooled", sum(t.frames for t in te), segments, None,
-                                  _pooled_joints(joints) if joints else None)  # fmt: skip
+        report = _segments_report(
+            "pooled",
+            sum(t.frames for t in te),
+            segments,
+            None,
+            _pooled_joints(joints) if joints else None,
+        )
     else:
         report = table1(te, "pooled")
         poses = [t.poses for t in te if t.poses is not None]
@@ -490,8 +557,11 @@ def _pooled_poses(poses: list[dict]) -> dict:
     out: dict = {"pose_method": poses[0]["pose_method"], "points": {}}
     for label in dict.fromkeys(label for p in poses for label in p["points"]):
         rows = [p["points"][label] for p in poses if label in p["points"]]
-        out["points"][label] = {"kind": rows[0]["kind"], "frames": sum(r["frames"] for r in rows),
-                                **_pool_rms(rows, "rms_mm", "max_mm")}  # fmt: skip
+        out["points"][label] = {
+            "kind": rows[0]["kind"],
+            "frames": sum(r["frames"] for r in rows),
+            **_pool_rms(rows, "rms_mm", "max_mm"),
+        }
     with_truth = [p["errors_3d"] for p in poses if "errors_3d" in p]
     if with_truth:
         out["errors_3d"] = {}
@@ -517,6 +587,8 @@ def _pooled_joints(joints: list[dict]) -> dict:
                 row[f"angle_{k}_max"] = _nanmax(np.array([r[f"angle_{k}_max"] for r in rows]))
             row["frames_near_gimbal_lock"] = sum(r["frames_near_gimbal_lock"] for r in rows)
             methods[m] = row
-        out[name] = {**{k: first[k] for k in ("proximal", "distal", "sequence")},
-                     "methods": methods}  # fmt: skip
+        out[name] = {
+            **{k: first[k] for k in ("proximal", "distal", "sequence")},
+            "methods": methods,
+        }
     return out

@@ -74,9 +74,7 @@ class Trial:
         if points.ndim != 3 or points.shape[2] != 3:
             raise ValueError(f"points must be (n_frames, n_markers, 3), got {points.shape}")
         if points.shape[1] != len(self.labels):
-            raise ValueError(
-                f"{len(self.labels)} labels for {points.shape[1]} markers in points"
-            )
+            raise ValueError(f"{len(self.labels)} labels for {points.shape[1]} markers in points")
         object.__setattr__(self, "points", points)
         object.__setattr__(self, "labels", tuple(self.labels))
         unknown = sorted(set(self.other_points) - set(POINT_KINDS))
@@ -84,8 +82,11 @@ class Trial:
             raise ValueError(
                 f"other_points kinds must be among {', '.join(POINT_KINDS)}, got {', '.join(unknown)}"
             )
-        others = {kind: tuple(self.other_points[kind]) for kind in POINT_KINDS
-                  if self.other_points.get(kind)}  # fmt: skip
+        others = {
+            kind: tuple(self.other_points[kind])
+            for kind in POINT_KINDS
+            if self.other_points.get(kind)
+        }
         both = sorted(set(self.labels) & {label for labels in others.values() for label in labels})
         if both:
             raise ValueError(f"labels both markers and other points: {', '.join(both)}")

@@ -157,6 +157,8 @@ def pendulum(n_frames=240, n_soft=6, seed=0, wobble=8.0, first_frame=10):
     lag = np.zeros((n_frames, len(body), 3))
     reach = np.linalg.norm(soft - soft.mean(0), axis=1) / 40
     lag[:, 4:, 1] = wobble * reach * np.cos(2 * np.pi * 0.8 * t)[:, None]
-    points = np.einsum("fij,fnj->fni", Q, body + lag) + rng.normal(size=(n_frames, len(body), 3)) * 0.1
+    points = (
+        np.einsum("fij,fnj->fni", Q, body + lag) + rng.normal(size=(n_frames, len(body), 3)) * 0.1
+    )
     labels = ["AX1", "AX2", "ROD1", "ROD2"] + [f"S{k}" for k in range(1, n_soft + 1)]
     return Trial(labels, points, 120.0, first_frame=first_frame), theta

@@ -408,9 +408,20 @@ def reference_frame(
 # --------------------------------------------------------------------------- all frames
 
 _PER_TCPE = (
-    "valid", "E_norm", "phi", "dphi_norm", "N_E", "N_dphi", "N_combined",
-    "in_E", "in_dphi", "in_combined", "F", "R_tcpe", "M_tcpe",
-)  # fmt: skip
+    "valid",
+    "E_norm",
+    "phi",
+    "dphi_norm",
+    "N_E",
+    "N_dphi",
+    "N_combined",
+    "in_E",
+    "in_dphi",
+    "in_combined",
+    "F",
+    "R_tcpe",
+    "M_tcpe",
+)
 
 
 def reference_analyse(

@@ -65,8 +65,9 @@ def test_frames_equal_the_parquet_of_tcpe_run(result, cli_out):
 def test_report_equals_the_json_report(result, cli_out):
     expected = json.loads((cli_out / "pendulum_trial1.tcpe-report.json").read_text())
     assert result.report.to_dict() == expected
-    assert result.report._repr_markdown_() == (
-        cli_out / "pendulum_trial1.tcpe-report.md").read_text()  # fmt: skip
+    assert (
+        result.report._repr_markdown_() == (cli_out / "pendulum_trial1.tcpe-report.md").read_text()
+    )
     assert "<table>" in result.report._repr_html_()
     table = result.report.to_frame()
     assert list(table.index) == ["all", "combined", "E", "dphi", "HD", "RB"]
@@ -97,12 +98,15 @@ def test_triangles_have_the_per_tcpe_columns(result):
 
 def test_selections_as_lists_of_labels_and_of_indices(trial_file):
     labels = read_trial(trial_file).labels
-    by_text = tcpe_cli.analyse(trial_file, cluster="markers5-11", reference="markers1-4",
-                               axis="markers1-2")  # fmt: skip
-    by_labels = tcpe_cli.analyse(trial_file, cluster=list(labels[4:11]),
-                                 reference=list(labels[:4]), axis=list(labels[:2]))  # fmt: skip
-    by_indices = tcpe_cli.analyse(trial_file, cluster=range(4, 11), reference=[0, 1, 2, 3],
-                                  axis=(0, 1))  # fmt: skip
+    by_text = tcpe_cli.analyse(
+        trial_file, cluster="markers5-11", reference="markers1-4", axis="markers1-2"
+    )
+    by_labels = tcpe_cli.analyse(
+        trial_file, cluster=list(labels[4:11]), reference=list(labels[:4]), axis=list(labels[:2])
+    )
+    by_indices = tcpe_cli.analyse(
+        trial_file, cluster=range(4, 11), reference=[0, 1, 2, 3], axis=(0, 1)
+    )
     for other in (by_labels, by_indices):
         assert other.frames.equals(by_text.frames)
         assert other.frames.attrs == by_text.frames.attrs
@@ -181,10 +185,12 @@ def test_analysis_warnings_are_tcpe_warnings(trial_file):
 
 
 def test_import_stays_light_and_exports_the_api():
-    code = ("import sys, tcpe_cli\n"
-            "assert not {'numpy', 'pandas', 'matplotlib'} & set(sys.modules), sys.modules\n"
-            "assert all(getattr(tcpe_cli, name) is not None for name in tcpe_cli.__all__)\n"
-            "assert 'matplotlib' not in sys.modules\n")  # fmt: skip
+    code = (
+        "import sys, tcpe_cli\n"
+        "assert not {'numpy', 'pandas', 'matplotlib'} & set(sys.modules), sys.modules\n"
+        "assert all(getattr(tcpe_cli, name) is not None for name in tcpe_cli.__all__)\n"
+        "assert 'matplotlib' not in sys.modules\n"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)
     assert tcpe_cli.analyse is tcpe_cli.api.analyse and tcpe_cli.Trial is tcpe_cli.trial.Trial
     with pytest.raises(AttributeError):
@@ -196,8 +202,10 @@ def test_the_default_reference_must_be_rigid_a_passed_one_is_warned_about():
     passed, even as the same text, they are the caller's choice (a warning)."""
     not_rigid = Path(__file__).parent / "data" / "pc_real.c3d"  # markers 1-4 on foot and shank
     cluster = "RTH1,RTH2,RTH3,RSK2"
-    with pytest.raises(SelectionError, match="the default rigid reference, markers1-4 .* is not "
-                       "rigid in this trial"):  # fmt: skip
+    with pytest.raises(
+        SelectionError,
+        match="the default rigid reference, markers1-4 .* is not rigid in this trial",
+    ):
         tcpe_cli.analyse(not_rigid, cluster=cluster)
     labels = read_trial(not_rigid).labels
     results = []
@@ -205,8 +213,12 @@ def test_the_default_reference_must_be_rigid_a_passed_one_is_warned_about():
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             results.append(tcpe_cli.analyse(not_rigid, cluster=cluster, reference=reference))
-        assert [w for w in caught if issubclass(w.category, TcpeWarning)
-                and "the reference markers are not rigid" in str(w.message)], reference
+        assert [
+            w
+            for w in caught
+            if issubclass(w.category, TcpeWarning)
+            and "the reference markers are not rigid" in str(w.message)
+        ], reference
     assert all(r.frames.equals(results[0].frames) for r in results)
     assert results[0].trial_result.settings.reference_given
     assert not tcpe_cli.analyse(SAMPLE).trial_result.settings.reference_given  # rigid: used

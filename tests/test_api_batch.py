@@ -23,9 +23,14 @@ STEMS = [f"pendulum_trial{k}" for k in range(1, 6)]
 
 def tcpe_batch(*args, cwd: Path) -> subprocess.CompletedProcess:
     """The command itself, in its own process, as a user runs it."""
-    return subprocess.run([sys.executable, "-m", "tcpe_cli.cli", "batch", *map(str, args)],
-                          cwd=cwd, capture_output=True, text=True, timeout=300,
-                          check=False)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "tcpe_cli.cli", "batch", *map(str, args)],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +60,8 @@ def test_batch_writes_what_tcpe_batch_writes(api, cli_out):
     for stem in STEMS:  # the per-trial Parquet and reports, byte for byte
         for suffix in (".tcpe.parquet", ".tcpe-report.json", ".tcpe-report.md"):
             assert (out / f"{stem}{suffix}").read_bytes() == (
-                cli_out / f"{stem}{suffix}").read_bytes(), stem + suffix  # fmt: skip
+                cli_out / f"{stem}{suffix}"
+            ).read_bytes(), stem + suffix
     for name in ("tcpe-report.json", "tcpe-report.md"):
         assert (out / name).read_bytes() == (cli_out / name).read_bytes()
     assert result.report_paths == [out / "tcpe-report.md", out / "tcpe-report.json"]
@@ -78,13 +84,15 @@ def test_one_summary_per_trial(api, cli_out):
     result, out = api
     assert result.failed == [] and result.interrupted is None
     assert [t.name for t in result.trials] == [f"{s}.c3d" for s in STEMS[:4]] + [
-        "pendulum_trial5.csv"]  # fmt: skip
+        "pendulum_trial5.csv"
+    ]
     pooled = json.loads((cli_out / "tcpe-report.json").read_text())
     assert [t.name for t in result.trials] == [t["path"] for t in pooled["trials"]]
     for trial, stem in zip(result.trials, STEMS):
         assert isinstance(trial, TrialSummary) and trial.note is None
         assert trial.report.to_dict() == json.loads(
-            (cli_out / f"{stem}.tcpe-report.json").read_text())  # fmt: skip
+            (cli_out / f"{stem}.tcpe-report.json").read_text()
+        )
         assert trial.outputs.frames == out / f"{stem}.tcpe.parquet"
         table = pq.read_table(cli_out / f"{stem}.tcpe.parquet")
         frames = trial.frames()
@@ -97,8 +105,11 @@ def test_a_list_of_files_and_a_file_that_fails(trials, tmp_path):
     broken = tmp_path / "broken.c3d"
     broken.write_bytes(b"not a c3d file at all" * 10)
     files = [trials / "pendulum_trial2.c3d", broken, trials / "pendulum_trial5.csv"]
-    with pytest.warns(TcpeWarning, match=r"1 of 3 files failed \(BatchResult.failed\): "
-                      rf".*{broken.name}"):  # fmt: skip
+    with pytest.warns(
+        TcpeWarning,
+        match=r"1 of 3 files failed \(BatchResult.failed\): "
+        rf".*{broken.name}",
+    ):
         result = tcpe_cli.batch(files, out=tmp_path / "api", jobs=1)
     assert [t.path for t in result.trials] == [files[0], files[2]]
     assert len(result.failed) == 1 and isinstance(result.failed[0], FailedTrial)
@@ -107,14 +118,17 @@ def test_a_list_of_files_and_a_file_that_fails(trials, tmp_path):
     done = tcpe_batch(*files, "--out", tmp_path / "cli", "--jobs", 1, cwd=tmp_path)
     assert done.returncode == 1
     assert f"tcpe: error: {error}" in done.stderr.splitlines()  # the line the command prints
-    assert result.report.to_dict() == json.loads((tmp_path / "cli" / "tcpe-report.json").read_text())
+    assert result.report.to_dict() == json.loads(
+        (tmp_path / "cli" / "tcpe-report.json").read_text()
+    )
 
 
 def test_selections_as_lists_and_the_paper_comparison(trials, tmp_path):
     one = [trials / "pendulum_trial1.c3d"]
     by_text = tcpe_cli.batch(one, out=tmp_path / "a", cluster="markers5-11", jobs=1)
-    by_indices = tcpe_cli.batch(one, out=tmp_path / "b", cluster=range(4, 11), axis=[0, 1],
-                                reference=[0, 1, 2, 3], jobs=1)  # fmt: skip
+    by_indices = tcpe_cli.batch(
+        one, out=tmp_path / "b", cluster=range(4, 11), axis=[0, 1], reference=[0, 1, 2, 3], jobs=1
+    )
     a, b = by_text.report.to_dict(), by_indices.report.to_dict()
     assert a["settings"]["reference_given"] is False and b["settings"]["reference_given"] is True
     del a["settings"], b["settings"]
@@ -151,8 +165,10 @@ def test_the_package_attribute_batch_stays_the_function():
 
     assert tcpe_cli.batch is tcpe_cli.api.batch and callable(tcpe_cli.batch)
     assert tcpe_cli.BatchResult is tcpe_cli.api.BatchResult
-    code = ("import tcpe_cli.batching, tcpe_cli\n"
-            "assert tcpe_cli.batch.__module__ == 'tcpe_cli.api', tcpe_cli.batch\n")  # fmt: skip
+    code = (
+        "import tcpe_cli.batching, tcpe_cli\n"
+        "assert tcpe_cli.batch.__module__ == 'tcpe_cli.api', tcpe_cli.batch\n"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
@@ -168,8 +184,9 @@ def test_a_readers_warning_is_an_input_file_warning(tmp_path):
     write_c3d_arrays(path, trial.labels, trial.points, trial.rate, units="")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        result = tcpe_cli.batch(path, out=tmp_path / "out", cluster="markers5-7", min_group=1,
-                                jobs=1)  # fmt: skip
+        result = tcpe_cli.batch(
+            path, out=tmp_path / "out", cluster="markers5-7", min_group=1, jobs=1
+        )
     read = [str(w.message) for w in caught if w.category is InputFileWarning]
     analysed = [str(w.message) for w in caught if w.category is TcpeWarning]
     assert len(read) == 1 and read[0].startswith(f"{path}: ") and "UNITS is blank" in read[0]

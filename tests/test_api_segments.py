@@ -21,15 +21,30 @@ THIGH = ["LF01", "LF02", "LF03", "LF04", "LF05"]
 SHANK = ["LT01", "LT02", "LT03", "LT04", "LT05"]
 OPTIONS = {
     "segments": {"thigh": THIGH, "shank": {"markers": SHANK, "landmarks": ["LANK"]}},
-    "static": STATIC, "landmarks": {"thigh": "LKNE", "shank": ["LKNE"]},
-    "joints": {"knee": "thigh:shank"}, "export": ("trc",),
-}  # fmt: skip
+    "static": STATIC,
+    "landmarks": {"thigh": "LKNE", "shank": ["LKNE"]},
+    "joints": {"knee": "thigh:shank"},
+    "export": ("trc",),
+}
 COMMAND = [
-    "run", str(MOTION), "--static", str(STATIC),
-    "--segment", "thigh=" + ",".join(THIGH), "--segment", "shank=" + ",".join(SHANK),
-    "--landmark", "thigh=LKNE", "--landmark", "shank=LANK,LKNE", "--joint", "knee=thigh:shank",
-    "--export", "trc", "--no-plots",
-]  # fmt: skip
+    "run",
+    str(MOTION),
+    "--static",
+    str(STATIC),
+    "--segment",
+    "thigh=" + ",".join(THIGH),
+    "--segment",
+    "shank=" + ",".join(SHANK),
+    "--landmark",
+    "thigh=LKNE",
+    "--landmark",
+    "shank=LANK,LKNE",
+    "--joint",
+    "knee=thigh:shank",
+    "--export",
+    "trc",
+    "--no-plots",
+]
 
 
 @pytest.fixture(scope="module")
@@ -63,8 +78,10 @@ def test_tables_equal_what_tcpe_run_writes(result, written):
     _same(result.markers, written / f"{stem}.tcpe-markers.parquet")
     _same(result.joints, written / f"{stem}.tcpe-joints.parquet")
     report = json.loads((written / f"{stem}.tcpe-report.json").read_text())
-    assert json.loads(json.dumps(result.report.to_dict(), default=float).replace(
-        "NaN", "null")) == report  # fmt: skip
+    assert (
+        json.loads(json.dumps(result.report.to_dict(), default=float).replace("NaN", "null"))
+        == report
+    )
     assert set(report["segments"]) == {"thigh", "shank"} and "knee" in report["joints"]
 
 
@@ -72,8 +89,19 @@ def test_a_row_a_frame_and_segment_and_the_poses_agree_with_it(result):
     frames, poses = result.frames, result.poses
     n = result.trial_result.trial.n_frames
     assert len(frames) == 2 * n and list(frames["segment"].unique()) == ["thigh", "shank"]
-    assert list(poses.columns) == ["frame", "time_s", "segment", "method", "q_w", "q_x", "q_y",
-                                   "q_z", "t_x", "t_y", "t_z"]  # fmt: skip
+    assert list(poses.columns) == [
+        "frame",
+        "time_s",
+        "segment",
+        "method",
+        "q_w",
+        "q_x",
+        "q_y",
+        "q_z",
+        "t_x",
+        "t_y",
+        "t_z",
+    ]
     combined = poses[(poses["method"] == "combined") & (poses["segment"] == "shank")]
     shank = frames[frames["segment"] == "shank"].set_index("frame").loc[combined["frame"]]
     np.testing.assert_array_equal(combined["t_y"].to_numpy(), shank["t_combined_y"].to_numpy())
@@ -84,7 +112,10 @@ def test_landmarks_are_where_the_markers_table_and_the_segment_put_them(result):
     markers = result.markers
     landmarks = markers[markers["kind"] == "landmark"]
     assert sorted(set(zip(landmarks["segment"], landmarks["point"]))) == [
-        ("shank", "LANK"), ("shank", "LKNE"), ("thigh", "LKNE")]  # fmt: skip
+        ("shank", "LANK"),
+        ("shank", "LKNE"),
+        ("thigh", "LKNE"),
+    ]
     # LKNE is worn in the motion trial too: its distance from either bone's reconstruction is
     # soft-tissue motion of a skin marker, a few mm to a few cm
     knee = landmarks[landmarks["point"] == "LKNE"]["distance_mm"]
@@ -114,8 +145,10 @@ def test_save_writes_what_tcpe_run_writes(result, written, tmp_path):
         if name.endswith((".trc", ".md")):
             assert (tmp_path / name).read_bytes() == (written / name).read_bytes(), name
         elif name.endswith(".parquet"):
-            pd.testing.assert_frame_equal(pq.read_table(tmp_path / name).to_pandas(),
-                                          pq.read_table(written / name).to_pandas())  # fmt: skip
+            pd.testing.assert_frame_equal(
+                pq.read_table(tmp_path / name).to_pandas(),
+                pq.read_table(written / name).to_pandas(),
+            )
 
 
 def test_a_static_trial_object_is_analysed_but_not_saved(tmp_path):
@@ -128,8 +161,9 @@ def test_a_static_trial_object_is_analysed_but_not_saved(tmp_path):
 
 def test_api_settings_errors_are_the_commands():
     with pytest.raises(tcpe_cli.SettingsError, match="no segment 'femur'"):
-        tcpe_cli.analyse(MOTION, segments={"thigh": THIGH, "shank": SHANK},
-                         joints={"knee": "femur:shank"})  # fmt: skip
+        tcpe_cli.analyse(
+            MOTION, segments={"thigh": THIGH, "shank": SHANK}, joints={"knee": "femur:shank"}
+        )
     with pytest.raises(tcpe_cli.SettingsError, match="--landmark shank=...: no segment .shank."):
         tcpe_cli.analyse(MOTION, segments={"thigh": THIGH}, landmarks={"shank": "LANK"})
     with pytest.raises(tcpe_cli.SelectionError, match="LF09"):

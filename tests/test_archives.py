@@ -63,8 +63,9 @@ def test_a_c3d_and_a_csv_of_one_name_are_both_processed_and_told_apart(
         "tcpe: note: trial.c3d: outputs named trial.c3d.tcpe.* (trial.csv has the same stem)",
         "tcpe: note: trial.csv: outputs named trial.csv.tcpe.* (trial.c3d has the same stem)",
     ]
-    pooled = json.loads(((tmp_path / "out") if with_out else tmp_path).joinpath(
-        "tcpe-report.json").read_text())  # fmt: skip
+    pooled = json.loads(
+        ((tmp_path / "out") if with_out else tmp_path).joinpath("tcpe-report.json").read_text()
+    )
     assert [t["path"] for t in pooled["trials"]] == ["other.c3d", "trial.c3d", "trial.csv"]
     assert [t["trial"] for t in pooled["trials"]] == ["other", "trial.c3d", "trial.csv"]
 
@@ -77,14 +78,32 @@ def test_the_pooled_report_gives_each_trial_its_path_and_records_the_settings(
         (src / sub).mkdir(parents=True)
         shutil.copy(trial_files / "other.c3d", src / sub / "other.c3d")
     out = tmp_path / "out"
-    result = invoke("batch", src, "--out", out, "--threshold", "0.2", "--min-group", "4",
-                    "--cluster", "markers5-11", "--jobs", 1)  # fmt: skip
+    result = invoke(
+        "batch",
+        src,
+        "--out",
+        out,
+        "--threshold",
+        "0.2",
+        "--min-group",
+        "4",
+        "--cluster",
+        "markers5-11",
+        "--jobs",
+        1,
+    )
     assert result.exit_code == 0, result.output
     pooled = json.loads((out / "tcpe-report.json").read_text())
     assert [t["path"] for t in pooled["trials"]] == ["a/other.c3d", "b/deeper/other.c3d"]
-    given = {"axis": "markers1-2", "reference": "markers1-4", "cluster": "markers5-11",
-             "ref_frame": None, "threshold": 0.2, "min_group": 4,
-             "deformable_strain": 0.1}  # fmt: skip
+    given = {
+        "axis": "markers1-2",
+        "reference": "markers1-4",
+        "cluster": "markers5-11",
+        "ref_frame": None,
+        "threshold": 0.2,
+        "min_group": 4,
+        "deformable_strain": 0.1,
+    }
     assert {k: pooled["settings"][k] for k in given} == given
     assert pooled["partial"] is False and "interrupted" not in pooled
     md = (out / "tcpe-report.md").read_text()
@@ -103,14 +122,14 @@ def test_roots_of_one_name_in_different_folders_do_not_collide(trial_files, tmp_
         (tmp_path / parent / "session").mkdir(parents=True)
         shutil.copy(trial_files / "other.c3d", tmp_path / parent / "session" / "other.c3d")
     out = tmp_path / "out"
-    result = invoke("batch", tmp_path / "x" / "session", tmp_path / "y" / "session",
-                    "--out", out, "--jobs", 1)  # fmt: skip
+    result = invoke(
+        "batch", tmp_path / "x" / "session", tmp_path / "y" / "session", "--out", out, "--jobs", 1
+    )
     assert result.exit_code == 0, result.output
     assert (out / "x" / "session" / "other.tcpe.parquet").is_file()
     assert (out / "y" / "session" / "other.tcpe.parquet").is_file()
     pooled = json.loads((out / "tcpe-report.json").read_text())
-    assert [t["path"] for t in pooled["trials"]] == ["x/session/other.c3d",
-                                                     "y/session/other.c3d"]  # fmt: skip
+    assert [t["path"] for t in pooled["trials"]] == ["x/session/other.c3d", "y/session/other.c3d"]
 
 
 def test_hidden_files_and_folders_are_skipped(trial_files, tmp_path):
@@ -145,12 +164,14 @@ def test_a_scheduler_address_of_the_wrong_form_is_one_line_and_exit_2(
     trial_files, tmp_path, address
 ):
     """Checked before anything connects: one line, exit 2, no traceback, no wait."""
-    result = invoke("batch", trial_files / "other.c3d", "--out", tmp_path / "out",
-                    "--scheduler", address)  # fmt: skip
+    result = invoke(
+        "batch", trial_files / "other.c3d", "--out", tmp_path / "out", "--scheduler", address
+    )
     assert result.exit_code == 2, (result.output, result.exception)
     lines = result.output.splitlines()
-    assert len(lines) == 1 and lines[0].startswith(f"tcpe: error: --scheduler {address!r}: "
-                                                   "expected "), lines  # fmt: skip
+    assert len(lines) == 1 and lines[0].startswith(
+        f"tcpe: error: --scheduler {address!r}: expected "
+    ), lines
     assert not (tmp_path / "out").exists()
 
 

@@ -65,19 +65,32 @@ def test_random_bytes_and_truncated_c3d(tmp_path, base):
     assert_refused(run(cut, "--out", tmp_path / "o2"), 1, "cut.c3d", "truncated")
 
 
-@pytest.mark.parametrize("text,words", [
-    ("Frame,Sub Frame\n1,0\n", ["no.csv", "Trajectories"]),
-    (("Trajectories\n120\n,,A:M1,,,A:M2\nFrame,Sub Frame,X,Y,Z,X,Y,Z\n,,mm,mm,mm,mm,mm,mm\n"
-      "1,0,1,2,3,4,5,6\n2,0,1,2\n"), ["ragged.csv", "line 7"]),
-    ("Trajectories\n120\n,,A:M1,,\nFrame,Sub Frame,X,Y,Z\n,,mm,mm,mm\n1,0,1,2,abc\n",
-     ["nonnum.csv", "line 6"]),
-    ("Trajectories\n,,A:M1,,\nFrame,Sub Frame,X,Y,Z\n,,mm,mm,mm\n1,0,1,2,3\n",
-     ["norate.csv"]),
-    ("Trajectories\n120\n,,A:M1,,\nFrame,Sub Frame,X,Y,Z\n,,in,in,in\n1,0,1,2,3\n",
-     ["inches.csv"]),
-    ("Trajectories\n120\n,,A:M1,,\nFrame,Sub Frame,X,Y,Z\n,,mm,mm,mm\n1,0,1,inf,3\n",
-     ["inf.csv", "line 6"]),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "text,words",
+    [
+        ("Frame,Sub Frame\n1,0\n", ["no.csv", "Trajectories"]),
+        (
+            (
+                "Trajectories\n120\n,,A:M1,,,A:M2\nFrame,Sub Frame,X,Y,Z,X,Y,Z\n,,mm,mm,mm,mm,mm,mm\n"
+                "1,0,1,2,3,4,5,6\n2,0,1,2\n"
+            ),
+            ["ragged.csv", "line 7"],
+        ),
+        (
+            "Trajectories\n120\n,,A:M1,,\nFrame,Sub Frame,X,Y,Z\n,,mm,mm,mm\n1,0,1,2,abc\n",
+            ["nonnum.csv", "line 6"],
+        ),
+        ("Trajectories\n,,A:M1,,\nFrame,Sub Frame,X,Y,Z\n,,mm,mm,mm\n1,0,1,2,3\n", ["norate.csv"]),
+        (
+            "Trajectories\n120\n,,A:M1,,\nFrame,Sub Frame,X,Y,Z\n,,in,in,in\n1,0,1,2,3\n",
+            ["inches.csv"],
+        ),
+        (
+            "Trajectories\n120\n,,A:M1,,\nFrame,Sub Frame,X,Y,Z\n,,mm,mm,mm\n1,0,1,inf,3\n",
+            ["inf.csv", "line 6"],
+        ),
+    ],
+)
 def test_bad_csv(tmp_path, text, words):
     path = tmp_path / words[0]
     path.write_text(text)
@@ -87,8 +100,9 @@ def test_bad_csv(tmp_path, text, words):
 def test_selection_errors_are_usage_errors(tmp_path, base):
     path = variant(tmp_path, base, "t.c3d")
     out = tmp_path / "out"
-    assert_refused(run(path, "--cluster", "SOFT1,SOFT2,SOFTX", "--out", out), 2, "SOFTX",
-                   "Available", out=out)  # fmt: skip
+    assert_refused(
+        run(path, "--cluster", "SOFT1,SOFT2,SOFTX", "--out", out), 2, "SOFTX", "Available", out=out
+    )
     assert_refused(run(path, "--cluster", "markers5-12", "--out", out), 2, "out of range")
     assert_refused(run(path, "--cluster", "SOFT1,SOFT2,SOFT1", "--out", out), 2, "twice")
     assert_refused(run(path, "--cluster", "SOFT1,SOFT2", "--out", out), 2, "at least 3")
@@ -173,12 +187,15 @@ def test_corrupted_csv_bytes_read_or_refused_in_time(tmp_path, base):
         assert time.perf_counter() - start < 5
 
 
-@pytest.mark.parametrize("args,words", [
-    (["run", "--tresh", "1", "x.c3d"], ["No such option: --tresh", "--threshold"]),
-    (["bogus"], ["No such command 'bogus'"]),
-    (["run", "x.c3d", "--min-group", "many"], ["--min-group"]),
-    (["run"], ["Missing argument"]),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "args,words",
+    [
+        (["run", "--tresh", "1", "x.c3d"], ["No such option: --tresh", "--threshold"]),
+        (["bogus"], ["No such command 'bogus'"]),
+        (["run", "x.c3d", "--min-group", "many"], ["--min-group"]),
+        (["run"], ["Missing argument"]),
+    ],
+)
 def test_the_console_script_gives_usage_errors_in_one_line(args, words):
     import subprocess
     import sys

@@ -44,15 +44,26 @@ def test_run_writes_every_output_and_prints_table1(trials, tmp_path):
     assert result.exit_code == 0, result.output
     assert "| combined |" in result.output and "% improvement" in result.output
     names = sorted(p.name for p in tmp_path.iterdir())
-    assert names == ["short.tcpe-report.json", "short.tcpe-report.md",
-                     "short.tcpe.parquet"]  # fmt: skip
+    assert names == ["short.tcpe-report.json", "short.tcpe-report.md", "short.tcpe.parquet"]
     report = json.loads((tmp_path / "short.tcpe-report.json").read_text())
-    assert set(report) >= {"trial", "frames", "frames_compared", "deformable_frames",
-                           "deformable_rule", "methods", "deformation"}  # fmt: skip
+    assert set(report) >= {
+        "trial",
+        "frames",
+        "frames_compared",
+        "deformable_frames",
+        "deformable_rule",
+        "methods",
+        "deformation",
+    }
     assert set(report["methods"]) == {"all", "combined", "E", "dphi", "HD", "RB"}
     assert set(report["methods"]["combined"]) == {
-        "error_min", "error_max", "rmse", "rmse_deformable", "improvement_pct",
-        "improvement_deformable_pct"}  # fmt: skip
+        "error_min",
+        "error_max",
+        "rmse",
+        "rmse_deformable",
+        "improvement_pct",
+        "improvement_deformable_pct",
+    }
     meta = json.loads(pq.read_schema(tmp_path / "short.tcpe.parquet").metadata[b"tcpe"])
     assert meta["cluster"] == [f"SOFT{k}" for k in range(1, 8)]
     assert meta["axis_markers"] == ["AXIS1", "AXIS2"] and len(meta["source_sha256"]) == 64
@@ -64,7 +75,8 @@ def test_triangles_writes_the_per_tcpe_table_and_changes_nothing_else(trials, tm
     result = invoke("run", trials / "short.c3d", "--out", full, "--no-plots", "--triangles")
     assert result.exit_code == 0, result.output
     assert sorted(p.name for p in full.iterdir()) == sorted(
-        [p.name for p in plain.iterdir()] + ["short.tcpe-triangles.parquet"])
+        [p.name for p in plain.iterdir()] + ["short.tcpe-triangles.parquet"]
+    )
     for name in ("short.tcpe.parquet", "short.tcpe-report.json", "short.tcpe-report.md"):
         assert (full / name).read_bytes() == (plain / name).read_bytes(), name
     frames = pq.read_table(plain / "short.tcpe.parquet")
@@ -77,8 +89,7 @@ def test_triangles_writes_the_per_tcpe_table_and_changes_nothing_else(trials, tm
 
 def test_c3d_and_csv_give_the_same_angles(trials, tmp_path):
     for suffix in ("c3d", "csv"):
-        result = invoke("run", trials / f"short.{suffix}", "--out", tmp_path / suffix,
-                        "--no-plots")  # fmt: skip
+        result = invoke("run", trials / f"short.{suffix}", "--out", tmp_path / suffix, "--no-plots")
         assert result.exit_code == 0, result.output
     a = pq.read_table(tmp_path / "c3d" / "short.tcpe.parquet").to_pandas()
     b = pq.read_table(tmp_path / "csv" / "short.tcpe.parquet").to_pandas()
@@ -87,15 +98,27 @@ def test_c3d_and_csv_give_the_same_angles(trials, tmp_path):
 
 
 def test_reference_none_and_lab_axis(trials, tmp_path):
-    result = invoke("run", trials / "short.c3d", "--reference", "none", "--axis", "x",
-                    "--cluster", "markers5-11", "--out", tmp_path, "--no-plots")  # fmt: skip
+    result = invoke(
+        "run",
+        trials / "short.c3d",
+        "--reference",
+        "none",
+        "--axis",
+        "x",
+        "--cluster",
+        "markers5-11",
+        "--out",
+        tmp_path,
+        "--no-plots",
+    )
     assert result.exit_code == 0, result.output
     assert "no error can be computed" in result.output
 
 
 def test_usage_errors_exit_2_with_one_line(trials, tmp_path):
-    result = invoke("run", trials / "short.c3d", "--cluster", "SOFT1,SOFT2,SOFTT3",
-                    "--out", tmp_path)  # fmt: skip
+    result = invoke(
+        "run", trials / "short.c3d", "--cluster", "SOFT1,SOFT2,SOFTT3", "--out", tmp_path
+    )
     assert result.exit_code == 2
     assert "no marker 'SOFTT3'" in result.output and "SOFT3" in result.output
     assert "Traceback" not in result.output
@@ -104,8 +127,16 @@ def test_usage_errors_exit_2_with_one_line(trials, tmp_path):
 
 def test_threads_give_the_same_outputs_and_must_be_positive(trials, tmp_path):
     for threads in (1, 3):
-        result = invoke("run", trials / "short.c3d", "--out", tmp_path / str(threads),
-                        "--no-plots", "--triangles", "--threads", threads)  # fmt: skip
+        result = invoke(
+            "run",
+            trials / "short.c3d",
+            "--out",
+            tmp_path / str(threads),
+            "--no-plots",
+            "--triangles",
+            "--threads",
+            threads,
+        )
         assert result.exit_code == 0, result.output
     for name in ("short.tcpe.parquet", "short.tcpe-triangles.parquet"):
         a = pq.read_table(tmp_path / "1" / name).to_pandas()
@@ -198,9 +229,11 @@ def test_sigterm_leaves_no_partial_output(tmp_path):
     write_vicon_csv(Trial(trial.labels, long, 120.0), tmp_path / "long.csv", subject="P")
     out = tmp_path / "out"
     tcpe = Path(sys.executable).parent / "tcpe"
-    proc = subprocess.Popen([tcpe, "run", tmp_path / "long.csv", "--out", out, "--no-plots",
-                             "--triangles"], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)  # fmt: skip
+    proc = subprocess.Popen(
+        [tcpe, "run", tmp_path / "long.csv", "--out", out, "--no-plots", "--triangles"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.time() + 120
     while not (out.exists() and any(p.suffix == ".part" for p in out.glob(".tcpe-staging.*/*"))):
         assert proc.poll() is None, "the run ended before it began writing"
@@ -247,11 +280,14 @@ def test_starting_the_command_line_loads_no_heavy_library():
     import subprocess
     import sys
 
-    code = ("import sys\nfrom typer.testing import CliRunner\nfrom tcpe_cli.cli import app\n"
-            "CliRunner().invoke(app, ['--help'])\n"
-            "print([m for m in ('pyarrow', 'pandas', 'ezc3d', 'matplotlib', 'dask') "
-            "if m in sys.modules])")  # fmt: skip
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=60, check=False)  # fmt: skip
+    code = (
+        "import sys\nfrom typer.testing import CliRunner\nfrom tcpe_cli.cli import app\n"
+        "CliRunner().invoke(app, ['--help'])\n"
+        "print([m for m in ('pyarrow', 'pandas', 'ezc3d', 'matplotlib', 'dask') "
+        "if m in sys.modules])"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=False
+    )
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]"

@@ -36,8 +36,9 @@ def cluster(tmp_path):
     worker death, so the tool's own retry is what is tested."""
     port = free_port()
     address = f"tcp://127.0.0.1:{port}"
-    env = dict(os.environ, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES="0",
-               PYTHONWARNINGS="ignore")  # fmt: skip
+    env = dict(
+        os.environ, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES="0", PYTHONWARNINGS="ignore"
+    )
     log = open(tmp_path / "dask.log", "w")  # noqa: SIM115 - open while the cluster runs
     procs = [
         subprocess.Popen(
@@ -57,10 +58,26 @@ def cluster(tmp_path):
     ]
     workers = []
     for k in range(2):
-        workers.append(subprocess.Popen(
-            [BIN / "dask", "worker", address, "--nthreads", "1", "--nworkers", "1",
-             "--no-dashboard", "--no-nanny", "--name", f"w{k}"],
-            env=env, stdout=log, stderr=log))  # fmt: skip
+        workers.append(
+            subprocess.Popen(
+                [
+                    BIN / "dask",
+                    "worker",
+                    address,
+                    "--nthreads",
+                    "1",
+                    "--nworkers",
+                    "1",
+                    "--no-dashboard",
+                    "--no-nanny",
+                    "--name",
+                    f"w{k}",
+                ],
+                env=env,
+                stdout=log,
+                stderr=log,
+            )
+        )
     procs += workers
     from dask.distributed import Client
 
@@ -101,8 +118,9 @@ def test_dask_batch_equals_the_local_batch(cluster, trials, tmp_path):
     address, _ = cluster
     options = RunOptions(triangles=True)
     local = run_batch([trials], Settings(), out=tmp_path / "local", jobs=1, options=options)
-    remote = run_batch([trials], Settings(), out=tmp_path / "dask", scheduler=address,
-                       options=options)  # fmt: skip
+    remote = run_batch(
+        [trials], Settings(), out=tmp_path / "dask", scheduler=address, options=options
+    )
     assert not remote.failures
     a, b = tables(tmp_path / "local"), tables(tmp_path / "dask")
     assert a.keys() == b.keys() and len(a) == 8
@@ -119,12 +137,20 @@ def test_a_killed_worker_loses_no_file(cluster, trials, tmp_path):
     for k in range(3):
         shutil.copytree(trials, many / f"copy{k}")
     seen = []
-    killer = threading.Thread(target=lambda: (
-        [time.sleep(0.05) for _ in iter(lambda: len(seen) < 2, False)],
-        workers[0].send_signal(signal.SIGKILL)))  # fmt: skip
+    killer = threading.Thread(
+        target=lambda: (
+            [time.sleep(0.05) for _ in iter(lambda: len(seen) < 2, False)],
+            workers[0].send_signal(signal.SIGKILL),
+        )
+    )
     killer.start()
-    result = run_batch([many], Settings(), out=tmp_path / "out", scheduler=address,
-                       progress=lambda item, done, total: seen.append(item))  # fmt: skip
+    result = run_batch(
+        [many],
+        Settings(),
+        out=tmp_path / "out",
+        scheduler=address,
+        progress=lambda item, done, total: seen.append(item),
+    )
     killer.join()
     assert workers[0].poll() is not None, "the worker was not killed during the batch"
     assert len(result.items) == 12 and len(seen) == 12
@@ -144,7 +170,8 @@ def test_dask_is_imported_only_when_asked_for(trials, tmp_path):
         f"run_batch([{str(trials)!r}], Settings(), out={str(tmp_path)!r}, jobs=1)\n"
         "print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')))\n"
     )
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=120, check=False)  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False
+    )
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]"

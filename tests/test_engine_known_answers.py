@@ -351,9 +351,13 @@ def small_trial(seed, n_markers, n_frames=8, **kw):
 def analyse_with_truth(trial, **settings):
     """analyse_cluster of a simulated trial, with its rigid reference markers."""
     return analyse_cluster(
-        trial.points, trial.reference, trial.axis, true_points=trial.true_points,
-        true_reference=trial.true_reference, settings=EngineSettings(**settings),
-    )  # fmt: skip
+        trial.points,
+        trial.reference,
+        trial.axis,
+        true_points=trial.true_points,
+        true_reference=trial.true_reference,
+        settings=EngineSettings(**settings),
+    )
 
 
 @PROPERTY
@@ -510,8 +514,12 @@ def test_threads_must_be_positive():
 
 
 def _angle_between_quats(p, q):
-    return np.degrees((Rotation.from_quat(p, scalar_first=True)
-                       * Rotation.from_quat(q, scalar_first=True).inv()).magnitude())  # fmt: skip
+    return np.degrees(
+        (
+            Rotation.from_quat(p, scalar_first=True)
+            * Rotation.from_quat(q, scalar_first=True).inv()
+        ).magnitude()
+    )
 
 
 def test_karcher_mean_of_nearly_equal_rotations():
@@ -599,8 +607,9 @@ def test_normalised_measures_where_max_equals_min():
     """Eq. 17: every N of a frame is 0 where its valid values are all equal; NaN for invalid
     TCPEs and for frames without a valid one. values, valid are (n_tcpes, n_frames)."""
     values = np.array([[1.0, 2.0, 5.0, 7.0], [3.0, 2.0, 5.0, 9.0], [2.0, 2.0, np.nan, 8.0]])
-    valid = np.array([[True, True, False, True], [True, True, False, True],
-                      [True, True, False, False]])  # fmt: skip
+    valid = np.array(
+        [[True, True, False, True], [True, True, False, True], [True, True, False, False]]
+    )
     N = normalise(values, valid)
     np.testing.assert_array_equal(N[:, 0], [0.0, 1.0, 0.5])
     np.testing.assert_array_equal(N[:, 1], [0.0, 0.0, 0.0])  # max == min

@@ -42,8 +42,9 @@ def small_trial(seed: int = 3) -> Trial:
     except ImportError:
         simulate_trial = None
     if simulate_trial is not None:
-        return dataclasses.replace(simulate_trial(seed, n_cycles=1),
-                                   source=Path(f"pendulum_seed{seed}.c3d"))  # fmt: skip
+        return dataclasses.replace(
+            simulate_trial(seed, n_cycles=1), source=Path(f"pendulum_seed{seed}.c3d")
+        )
     rng = np.random.default_rng(seed)
     t = np.arange(240) / 120.0
     theta = np.deg2rad(35.0) * np.sin(2 * np.pi * 0.8 * t)
@@ -52,8 +53,9 @@ def small_trial(seed: int = 3) -> Trial:
     R[:, 0, 0] = 1.0
     R[:, 1, 1], R[:, 1, 2], R[:, 2, 1], R[:, 2, 2] = c, -s, s, c
     rigid = np.array([[-60.0, 0, 0], [60, 0, 0], [0, 0, -200], [0, 20, -400]])
-    soft = np.array([[0.0, 40, -450], [40, 30, -480], [-40, 35, -470], [10, 60, -500],
-                     [-20, 50, -520]])  # fmt: skip
+    soft = np.array(
+        [[0.0, 40, -450], [40, 30, -480], [-40, 35, -470], [10, 60, -500], [-20, 50, -520]]
+    )
     wobble = 8.0 * np.sin(2 * np.pi * 2.0 * t)[:, None, None] * rng.normal(size=(1, 5, 3))
     body = np.concatenate([np.broadcast_to(rigid, (len(t), 4, 3)), soft + wobble], axis=1)
     points = np.einsum("fij,fnj->fni", R, body) + rng.normal(0, 0.2, (len(t), 9, 3))
@@ -107,8 +109,10 @@ def write_all(tmp_path: Path, tr, report):
 
 
 def embedded_pngs(page: str) -> list[bytes]:
-    return [base64.b64decode(m) for m in
-            re.findall(r'<img src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)]  # fmt: skip
+    return [
+        base64.b64decode(m)
+        for m in re.findall(r'<img src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
+    ]
 
 
 def test_trial_figures_and_page(tmp_path, with_reference):
@@ -120,8 +124,9 @@ def test_trial_figures_and_page(tmp_path, with_reference):
 
     page = paths.report_html.read_text(encoding="utf-8")
     # the 'combined' row of Table 1, cell by cell as table_markdown formats it
-    row = next(line for line in table_markdown(report).splitlines()
-               if line.startswith("| combined |"))  # fmt: skip
+    row = next(
+        line for line in table_markdown(report).splitlines() if line.startswith("| combined |")
+    )
     cells = [c.strip() for c in row.strip("|").split("|")]
     assert re.search(r"\(\d+\.\d%\)", cells[2])  # '1.18 (31.5%)': 2 decimals, (x.x%)
     assert (
@@ -255,8 +260,9 @@ def _open_pyplot_figures() -> list[int]:
 
 def test_text_is_escaped(with_reference):
     _, report = with_reference
-    report = dataclasses.replace(report, trial='<img src="x" onerror=alert(1)>&',
-                                 warnings=["<script>alert(1)</script>"])  # fmt: skip
+    report = dataclasses.replace(
+        report, trial='<img src="x" onerror=alert(1)>&', warnings=["<script>alert(1)</script>"]
+    )
     page = trial_html(report, {})
     assert "<script>" not in page and "<img" not in page
     assert "&lt;script&gt;alert(1)&lt;/script&gt;" in page
@@ -299,8 +305,15 @@ def test_batch_page_when_every_file_failed():
 
 def _python(code: str, *args: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
-                          env=env, cwd=ROOT, timeout=120, check=False)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-c", code, *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+        timeout=120,
+        check=False,
+    )
 
 
 def test_command_line_does_not_import_matplotlib():
@@ -329,8 +342,9 @@ def test_plots_off_does_not_import_matplotlib(tmp_path, trial_csv):
         "from tcpe_cli.pipeline import Settings\n"
         "process_file(sys.argv[1], sys.argv[2], Settings(), RunOptions(plots=False))\n"
         "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib')))",
-        str(trial_csv), str(tmp_path),
-    )  # fmt: skip
+        str(trial_csv),
+        str(tmp_path),
+    )
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout) == []
     assert (tmp_path / "pendulum.tcpe-report.md").exists()
@@ -364,12 +378,25 @@ def test_page_renders_in_headless_chromium(tmp_path, with_reference):
     tr, report = with_reference
     paths = write_all(tmp_path / "out", tr, report)
     proc = subprocess.run(
-        [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-         "--disable-component-update", "--disable-sync", "--no-first-run",
-         f"--user-data-dir={tmp_path / 'profile'}", "--dump-dom", paths.report_html.as_uri()],
-        capture_output=True, text=True, timeout=90, check=False,
+        [
+            browser,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--no-first-run",
+            f"--user-data-dir={tmp_path / 'profile'}",
+            "--dump-dom",
+            paths.report_html.as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=90,
+        check=False,
         env={**os.environ, "HOME": str(tmp_path)},
-    )  # fmt: skip
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     dom = proc.stdout
     assert "<table>" in dom
@@ -391,9 +418,12 @@ def chunks_of(result, sizes):
         stop = min(start + sizes[k % len(sizes)], result.n_frames)
         sl = slice(start, stop)
         yield dataclasses.replace(
-            result, start=start, stop=stop, E_max={g: v[sl] for g, v in result.E_max.items()},
+            result,
+            start=start,
+            stop=stop,
+            E_max={g: v[sl] for g, v in result.E_max.items()},
             **{name: getattr(result, name)[sl] for name in PER_CHUNK},
-        )  # fmt: skip
+        )
         start, k = stop, k + 1
 
 
@@ -488,9 +518,17 @@ def test_summary_memory_does_not_grow_with_the_trial():
         for start in range(0, n_frames, 10_000):
             n = min(10_000, n_frames - start)
             phi = rng.normal(size=(n, 35))
-            summary.add(SimpleNamespace(
-                start=start, stop=start + n, phi=phi, valid=phi > -2, in_combined=phi < 1,
-                E_HD=rng.random(n), E_max={"all": rng.random(n)}))  # fmt: skip
+            summary.add(
+                SimpleNamespace(
+                    start=start,
+                    stop=start + n,
+                    phi=phi,
+                    valid=phi > -2,
+                    in_combined=phi < 1,
+                    E_HD=rng.random(n),
+                    E_max={"all": rng.random(n)},
+                )
+            )
         return _nbytes(vars(summary), skip=times), _nbytes(vars(summary.result()))
 
     short, long = footprint(20_000), footprint(400_000)
@@ -524,16 +562,23 @@ def test_many_tcpes_draw_a_capped_number_of_lines_and_a_band(without_reference):
         labels = ax.get_legend_handles_labels()[1]
         assert "single TCPEs (20 of 165, evenly spread)" in labels
         assert "range of all 165 TCPEs" in labels
-        tcpe_points = sum(np.isfinite(line.get_ydata()).sum() for line in ax.get_lines()
-                          if line.get_color() == figures._TCPE_LINE)  # fmt: skip
+        tcpe_points = sum(
+            np.isfinite(line.get_ydata()).sum()
+            for line in ax.get_lines()
+            if line.get_color() == figures._TCPE_LINE
+        )
         lines = data.trial_lines if ax is fig.axes[0] else data.window_lines
         assert tcpe_points == np.isfinite(lines.phi).sum()
 
 
 def test_figures_from_chunks_are_the_figures_of_the_whole(with_reference):
     tr, report = with_reference
-    thin = dataclasses.replace(tr, result=dataclasses.replace(
-        tr.result, **{name: None for name in ("phi", "valid", "in_combined")}))  # fmt: skip
+    thin = dataclasses.replace(
+        tr,
+        result=dataclasses.replace(
+            tr.result, **{name: None for name in ("phi", "valid", "in_combined")}
+        ),
+    )
     from_chunks = figures.render_trial_figures(thin, report.trial, fed(tr, [97]))
     assert from_chunks == figures.render_trial_figures(tr, report.trial)
 

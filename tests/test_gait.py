@@ -52,32 +52,75 @@ FOREARM = ["ForearmR1", "ForearmR2", "ForearmR3"]
 TCPE_METHODS = ["all", "combined", "E", "dphi"]
 UNIT_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
 
-MARKER_COLUMNS = ["frame", "time_s", "segment", "point", "kind", "x", "y", "z",
-                  "x_measured", "y_measured", "z_measured", "distance_mm"]  # fmt: skip
-JOINT_COLUMNS = ["frame", "time_s", "joint", "method", "angle_1", "angle_2", "angle_3",
-                 "q_w", "q_x", "q_y", "q_z", "near_gimbal_lock"]  # fmt: skip
+MARKER_COLUMNS = [
+    "frame",
+    "time_s",
+    "segment",
+    "point",
+    "kind",
+    "x",
+    "y",
+    "z",
+    "x_measured",
+    "y_measured",
+    "z_measured",
+    "distance_mm",
+]
+JOINT_COLUMNS = [
+    "frame",
+    "time_s",
+    "joint",
+    "method",
+    "angle_1",
+    "angle_2",
+    "angle_3",
+    "q_w",
+    "q_x",
+    "q_y",
+    "q_z",
+    "near_gimbal_lock",
+]
 
 GAIT_ARGS = [
-    "--static", STATIC,
-    "--segment", "thigh=" + ",".join(THIGH), "--segment", "shank=" + ",".join(SHANK),
-    "--landmark", "thigh=LKNE", "--landmark", "shank=LKNE,LANK",
-    "--joint", "knee=thigh:shank",
-]  # fmt: skip
+    "--static",
+    STATIC,
+    "--segment",
+    "thigh=" + ",".join(THIGH),
+    "--segment",
+    "shank=" + ",".join(SHANK),
+    "--landmark",
+    "thigh=LKNE",
+    "--landmark",
+    "shank=LKNE,LANK",
+    "--joint",
+    "knee=thigh:shank",
+]
 #: the gait run's segments: cluster markers and landmarks, in the order given
 GAIT_SEGMENTS = {"thigh": (THIGH, ["LKNE"]), "shank": (SHANK, ["LKNE", "LANK"])}
 #: LKNE is given for two segments, LANK is a point of the trial: all three get '_<segment>'
-GAIT_LANDMARKS = {("thigh", "LKNE"): "LKNE_thigh", ("shank", "LKNE"): "LKNE_shank",
-                  ("shank", "LANK"): "LANK_shank"}  # fmt: skip
+GAIT_LANDMARKS = {
+    ("thigh", "LKNE"): "LKNE_thigh",
+    ("shank", "LKNE"): "LKNE_shank",
+    ("shank", "LANK"): "LANK_shank",
+}
 
 #: pc_int: a foot with gaps (RFT1 is missing in 31 % of the frames) and a shank whose landmark
 #: RTA2 is a point of the trial (so it is exported as RTA2_shank); no static
-PC_SEGMENTS = {"foot": (["RFT1", "RFT2", "RFT3"], []),
-               "shank": (["RSK1", "RSK2", "RSK3", "RTA1"], ["RTA2"])}  # fmt: skip
+PC_SEGMENTS = {
+    "foot": (["RFT1", "RFT2", "RFT3"], []),
+    "shank": (["RSK1", "RSK2", "RSK3", "RTA1"], ["RTA2"]),
+}
 PC_LANDMARKS = {("shank", "RTA2"): "RTA2_shank"}
 PC_ARGS = [
-    "--segment", "foot=RFT1,RFT2,RFT3", "--segment", "shank=RSK1,RSK2,RSK3,RTA1",
-    "--landmark", "shank=RTA2", "--min-group", 1,
-]  # fmt: skip
+    "--segment",
+    "foot=RFT1,RFT2,RFT3",
+    "--segment",
+    "shank=RSK1,RSK2,RSK3,RTA1",
+    "--landmark",
+    "shank=RTA2",
+    "--min-group",
+    1,
+]
 
 runner = CliRunner()
 
@@ -105,8 +148,10 @@ def frames_of(per_frame, segment):
 
 def points_of(markers):
     """(segment, point) -> its rows of the markers table, sorted by frame."""
-    return {key: rows.sort_values("frame").reset_index(drop=True)
-            for key, rows in markers.groupby(["segment", "point"], sort=False)}  # fmt: skip
+    return {
+        key: rows.sort_values("frame").reset_index(drop=True)
+        for key, rows in markers.groupby(["segment", "point"], sort=False)
+    }
 
 
 def xyz(rows, suffix=""):
@@ -162,10 +207,14 @@ def check_poses_reconstruct_the_markers_table(per_frame, markers, trial, referen
             np.testing.assert_array_equal(point["frame"], frames)
             want = R.apply(X[k]) + t
             want[~ok] = np.nan
-            np.testing.assert_allclose(xyz(point), want, atol=1e-8, rtol=0,
-                                       err_msg=f"{segment} {label}")  # fmt: skip
-            measured = (trial.points[:, trial.labels.index(label)] if label in trial.labels
-                        else np.full((trial.n_frames, 3), np.nan))  # fmt: skip
+            np.testing.assert_allclose(
+                xyz(point), want, atol=1e-8, rtol=0, err_msg=f"{segment} {label}"
+            )
+            measured = (
+                trial.points[:, trial.labels.index(label)]
+                if label in trial.labels
+                else np.full((trial.n_frames, 3), np.nan)
+            )
             np.testing.assert_allclose(xyz(point, "_measured"), measured, atol=1e-9, rtol=0)
             distance = np.linalg.norm(xyz(point) - measured, axis=-1)
             np.testing.assert_allclose(point["distance_mm"], distance, atol=1e-9, rtol=0)
@@ -207,16 +256,21 @@ def gait(tmp_path_factory):
     assert result.exit_code == 0, result.output
     stem = LHIP.stem
     trial, static = read_quietly(LHIP), read_quietly(STATIC)
-    references = {name: (labels + marks, static_mean(static, labels + marks))
-                  for name, (labels, marks) in GAIT_SEGMENTS.items()}  # fmt: skip
+    references = {
+        name: (labels + marks, static_mean(static, labels + marks))
+        for name, (labels, marks) in GAIT_SEGMENTS.items()
+    }
     return {
-        "out": out, "stem": stem, "output": result.output, "trial": trial,
+        "out": out,
+        "stem": stem,
+        "output": result.output,
+        "trial": trial,
         "references": references,
         "frames": table(out / f"{stem}.tcpe.parquet"),
         "markers": table(out / f"{stem}.tcpe-markers.parquet"),
         "joints": table(out / f"{stem}.tcpe-joints.parquet"),
         "report": json.loads((out / f"{stem}.tcpe-report.json").read_text()),
-    }  # fmt: skip
+    }
 
 
 @pytest.fixture(scope="module")
@@ -228,8 +282,17 @@ def one_segment(tmp_path_factory):
     common = ["--cluster", ",".join(THIGH), "--reference", "none", "--axis", "z", "--no-plots"]
     by_frame = invoke("run", LHIP, *common, "--ref-frame", k, "--out", out / "frame")
     assert by_frame.exit_code == 0, by_frame.output
-    by_static = invoke("run", LHIP, *common, "--static", LHIP, "--static-frames", f"{k}:{k}",
-                       "--out", out / "static")  # fmt: skip
+    by_static = invoke(
+        "run",
+        LHIP,
+        *common,
+        "--static",
+        LHIP,
+        "--static-frames",
+        f"{k}:{k}",
+        "--out",
+        out / "static",
+    )
     assert by_static.exit_code == 0, by_static.output
     name = f"{LHIP.stem}.tcpe.parquet"
     return table(out / "frame" / name), table(out / "static" / name), k
@@ -238,9 +301,19 @@ def one_segment(tmp_path_factory):
 def test_gait_run_writes_every_output_with_the_columns_named(gait, one_segment):
     out, stem = gait["out"], gait["stem"]
     names = {p.name for p in out.iterdir()}
-    expected = {f"{stem}.{suffix}" for suffix in (
-        "tcpe.parquet", "tcpe-markers.parquet", "tcpe-joints.parquet", "tcpe-report.json",
-        "tcpe-report.md", "tcpe-report.html", "tcpe.c3d", "tcpe.trc")}  # fmt: skip
+    expected = {
+        f"{stem}.{suffix}"
+        for suffix in (
+            "tcpe.parquet",
+            "tcpe-markers.parquet",
+            "tcpe-joints.parquet",
+            "tcpe-report.json",
+            "tcpe-report.md",
+            "tcpe-report.html",
+            "tcpe.c3d",
+            "tcpe.trc",
+        )
+    }
     assert expected <= names
     figures = names - expected
     assert f"{stem}.tcpe-fig-joints.png" in figures
@@ -251,7 +324,8 @@ def test_gait_run_writes_every_output_with_the_columns_named(gait, one_segment):
         assert kinds[segment] and all(k.endswith(".png") for k in kinds[segment]), segment
     assert kinds["thigh"] == kinds["shank"]  # the same figures for every segment, no others
     assert figures == {f"{stem}.tcpe-fig-joints.png"} | {
-        f"{stem}.tcpe-fig-{s}-{k}" for s in GAIT_SEGMENTS for k in kinds[s]}  # fmt: skip
+        f"{stem}.tcpe-fig-{s}-{k}" for s in GAIT_SEGMENTS for k in kinds[s]
+    }
     for name in figures:
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
 
@@ -285,12 +359,15 @@ def test_gait_run_writes_every_output_with_the_columns_named(gait, one_segment):
     meta = json.loads(pq.read_schema(out / f"{stem}.tcpe-joints.parquet").metadata[b"tcpe"])
     assert meta["joints"]["knee"]["sequence"] == "YXZ"
     assert (meta["joints"]["knee"]["proximal"], meta["joints"]["knee"]["distal"]) == (
-        "thigh", "shank")  # fmt: skip
+        "thigh",
+        "shank",
+    )
     # time: seconds since the first frame, in every table
     trial = gait["trial"]
     for name, t in (("frames", frames), ("markers", markers), ("joints", joints)):
-        np.testing.assert_allclose(t["time_s"], (t["frame"] - trial.first_frame) / trial.rate,
-                                   atol=1e-12, err_msg=name)  # fmt: skip
+        np.testing.assert_allclose(
+            t["time_s"], (t["frame"] - trial.first_frame) / trial.rate, atol=1e-12, err_msg=name
+        )
     # the report: a section a segment, the joint
     report = gait["report"]
     assert set(report["segments"]) == set(GAIT_SEGMENTS)
@@ -300,8 +377,9 @@ def test_gait_run_writes_every_output_with_the_columns_named(gait, one_segment):
 def test_gait_markers_table_is_the_poses_applied_to_the_static(gait):
     """x = R X + t with the per-frame table's combined pose and X the static's mean posture
     (computed here): the markers and the landmarks, never in the static's frames' gaps."""
-    check_poses_reconstruct_the_markers_table(gait["frames"], gait["markers"], gait["trial"],
-                                              gait["references"], "combined")  # fmt: skip
+    check_poses_reconstruct_the_markers_table(
+        gait["frames"], gait["markers"], gait["trial"], gait["references"], "combined"
+    )
     # the report's artefact distances are the markers table's
     by_point = points_of(gait["markers"])
     for segment in GAIT_SEGMENTS:
@@ -376,9 +454,13 @@ def pc_run(tmp_path_factory):
     result = invoke("run", PC_INT, *PC_ARGS, "--export", "c3d,trc", "--out", out, "--no-plots")
     assert result.exit_code == 0, result.output
     stem = PC_INT.stem
-    return {"out": out, "stem": stem, "trial": read_quietly(PC_INT),
-            "frames": table(out / f"{stem}.tcpe.parquet"),
-            "markers": table(out / f"{stem}.tcpe-markers.parquet")}  # fmt: skip
+    return {
+        "out": out,
+        "stem": stem,
+        "trial": read_quietly(PC_INT),
+        "frames": table(out / f"{stem}.tcpe.parquet"),
+        "markers": table(out / f"{stem}.tcpe-markers.parquet"),
+    }
 
 
 def export_case(request, name):
@@ -395,8 +477,10 @@ def expected_points(run, segments, landmarks):
     by_point = points_of(run["markers"])
     order = run["trial"].labels  # the measured copies follow the file's order
     pairs = [(s, label) for s, (labels, _) in segments.items() for label in labels]
-    replaced = {label: xyz(by_point[s, label])
-                for s, label in sorted(pairs, key=lambda p: order.index(p[1]))}  # fmt: skip
+    replaced = {
+        label: xyz(by_point[s, label])
+        for s, label in sorted(pairs, key=lambda p: order.index(p[1]))
+    }
     added = {name: xyz(by_point[key]) for key, name in landmarks.items()}
     return replaced, added
 
@@ -445,8 +529,9 @@ def test_exported_c3d_read_back_by_ezc3d(case, request):
         assert (res_b[i][~gap] >= 0).all(), label
         gaps += gap.sum()
         # the measured copy: the input's trajectory and residuals exactly
-        np.testing.assert_array_equal(xyz_b[:, n + list(replaced).index(label)],
-                                      xyz_a[:, i].astype(np.float32))  # fmt: skip
+        np.testing.assert_array_equal(
+            xyz_b[:, n + list(replaced).index(label)], xyz_a[:, i].astype(np.float32)
+        )
         np.testing.assert_array_equal(res_b[n + list(replaced).index(label)], res_a[i])
     for k, want in enumerate(added.values()):
         np.testing.assert_array_equal(xyz_b[:, n + len(replaced) + k].T, as_stored(want, factor))
@@ -462,8 +547,15 @@ def test_exported_c3d_read_back_by_ezc3d(case, request):
     assert a["data"]["analogs"].shape[1] > 0
     assert len(b["data"]["platform"]) == len(a["data"]["platform"]) > 0
     for pa, pb in zip(a["data"]["platform"], b["data"]["platform"]):
-        for key in ("force", "moment", "center_of_pressure", "Tz", "corners", "origin",
-                    "cal_matrix"):  # fmt: skip
+        for key in (
+            "force",
+            "moment",
+            "center_of_pressure",
+            "Tz",
+            "corners",
+            "origin",
+            "cal_matrix",
+        ):
             np.testing.assert_array_equal(pb[key], pa[key], err_msg=key)
     assert b["header"]["points"]["first_frame"] == a["header"]["points"]["first_frame"]
     assert b["header"]["points"]["first_frame"] + 1 == trial.first_frame
@@ -500,11 +592,18 @@ def read_with_c3d_package(path):
             k += 1
         header = reader.header
         events = (header.event_count, np.array(header.event_timings), list(header.event_labels))
-        fp = {name: reader.get(f"FORCE_PLATFORM:{name}") for name in (
-            "USED", "TYPE", "ZERO", "CORNERS", "ORIGIN", "CHANNEL", "CAL_MATRIX")}  # fmt: skip
+        fp = {
+            name: reader.get(f"FORCE_PLATFORM:{name}")
+            for name in ("USED", "TYPE", "ZERO", "CORNERS", "ORIGIN", "CHANNEL", "CAL_MATRIX")
+        }
         fp = {name: None if p is None else parameter_values(p) for name, p in fp.items()}
-        info = {"first_frame": reader.first_frame, "rate": reader.point_rate, "events": events,
-                "force_platform": fp, "labels": labels[: reader.point_used]}  # fmt: skip
+        info = {
+            "first_frame": reader.first_frame,
+            "rate": reader.point_rate,
+            "events": events,
+            "force_platform": fp,
+            "labels": labels[: reader.point_used],
+        }
     points = np.array([frame[1] for frame in frames])
     analogs = np.array([frame[2] for frame in frames])
     return info, points, analogs
@@ -608,23 +707,27 @@ def test_exported_trc_read_back_by_opensim(case, request):
 def ktk(tmp_path_factory):
     out = tmp_path_factory.mktemp("ktk")
     settings = Settings(
-        segments=(Segment("arm", ",".join(ARM), landmarks="LateralEpicondyleR"),
-                  Segment("forearm", ",".join(FOREARM), landmarks="LateralEpicondyleR")),
+        segments=(
+            Segment("arm", ",".join(ARM), landmarks="LateralEpicondyleR"),
+            Segment("forearm", ",".join(FOREARM), landmarks="LateralEpicondyleR"),
+        ),
         # lab X forward, Y up, Z to the right: the elbow flexes about Z, the forearm's long
         # axis is near Y at the static posture
         joints=(Joint("elbow", "arm", "forearm", "ZXY"),),
         min_group=1,
-    )  # fmt: skip
+    )
     process_file(KTK_MOTION, out, settings, RunOptions(static=KTK_STATIC, export=("c3d", "trc")))
     stem = KTK_MOTION.stem
     return {
-        "out": out, "stem": stem,
+        "out": out,
+        "stem": stem,
         "report": json.loads((out / f"{stem}.tcpe-report.json").read_text()),
-        "trial": read_quietly(KTK_MOTION), "static": read_quietly(KTK_STATIC),
+        "trial": read_quietly(KTK_MOTION),
+        "static": read_quietly(KTK_STATIC),
         "frames": table(out / f"{stem}.tcpe.parquet"),
         "markers": table(out / f"{stem}.tcpe-markers.parquet"),
         "joints": table(out / f"{stem}.tcpe-joints.parquet"),
-    }  # fmt: skip
+    }
 
 
 def test_ktk_pair_landmarks_joint_and_exports(ktk):
@@ -634,15 +737,18 @@ def test_ktk_pair_landmarks_joint_and_exports(ktk):
     assert set(report["segments"]) == {"arm", "forearm"}
     assert report["joints"]["elbow"]["sequence"] == "ZXY"
     # the lab is Y up: the head is above the sternum
-    head, sternum = (np.nanmean(static.points[:, static.labels.index(m)], 0)
-                     for m in ("Head1", "Sternum"))  # fmt: skip
+    head, sternum = (
+        np.nanmean(static.points[:, static.labels.index(m)], 0) for m in ("Head1", "Sternum")
+    )
     assert head[1] - sternum[1] > 150 and abs(head[2] - sternum[2]) < 150
     segments = {"arm": ARM, "forearm": FOREARM}
-    references = {s: (labels + ["LateralEpicondyleR"],
-                      static_mean(static, labels + ["LateralEpicondyleR"]))
-                  for s, labels in segments.items()}  # fmt: skip
-    check_poses_reconstruct_the_markers_table(ktk["frames"], ktk["markers"], trial, references,
-                                              "combined")  # fmt: skip
+    references = {
+        s: (labels + ["LateralEpicondyleR"], static_mean(static, labels + ["LateralEpicondyleR"]))
+        for s, labels in segments.items()
+    }
+    check_poses_reconstruct_the_markers_table(
+        ktk["frames"], ktk["markers"], trial, references, "combined"
+    )
     by_point = points_of(ktk["markers"])
     for s in segments:
         assert set(by_point[s, "LateralEpicondyleR"]["kind"]) == {"landmark"}
@@ -675,14 +781,22 @@ def test_ktk_pair_landmarks_joint_and_exports(ktk):
             assert rms(by_point[s, label]["distance_mm"]) < 1, (s, label)
     # the elbow: R_arm^T R_forearm of the poses, its angles in ZXY; pushing a wheelchair
     # flexes and extends it over tens of degrees, never beyond its range
-    check_joints(ktk["frames"], ktk["joints"], "elbow", "arm", "forearm", "ZXY",
-                 [m for m in METHODS[1:] if m != "HD"] + ["HD"])  # fmt: skip
+    check_joints(
+        ktk["frames"],
+        ktk["joints"],
+        "elbow",
+        "arm",
+        "forearm",
+        "ZXY",
+        [m for m in METHODS[1:] if m != "HD"] + ["HD"],
+    )
     combined = ktk["joints"][ktk["joints"]["method"] == "combined"]
     flexion = combined["angle_1"].to_numpy()
     assert np.isfinite(flexion).all() and not combined["near_gimbal_lock"].any()
     assert np.ptp(flexion) > 30 and -60 < flexion.min() and flexion.max() < 150
-    total = np.degrees(Rotation.from_quat(
-        combined[["q_x", "q_y", "q_z", "q_w"]].to_numpy()).magnitude())  # fmt: skip
+    total = np.degrees(
+        Rotation.from_quat(combined[["q_x", "q_y", "q_z", "q_w"]].to_numpy()).magnitude()
+    )
     assert total.max() < 150
 
     # the exports: metres and the first frame kept; the landmark from two segments twice
@@ -690,15 +804,17 @@ def test_ktk_pair_landmarks_joint_and_exports(ktk):
         "LateralEpicondyleR_arm": xyz(by_point["arm", "LateralEpicondyleR"]),
         "LateralEpicondyleR_forearm": xyz(by_point["forearm", "LateralEpicondyleR"]),
     }
-    replaced = {label: xyz(by_point[s, label]) for s, labels in segments.items()
-                for label in labels}  # fmt: skip
+    replaced = {
+        label: xyz(by_point[s, label]) for s, labels in segments.items() for label in labels
+    }
     b = ezc3d.c3d(str(ktk["out"] / f"{ktk['stem']}.tcpe.c3d"))
     assert b["parameters"]["POINT"]["UNITS"]["value"] == ["m"]
     labels = ezc3d_labels(b)
     assert labels[-2:] == list(added)
     for label, want in {**replaced, **added}.items():
-        np.testing.assert_array_equal(b["data"]["points"][:3, labels.index(label)].T,
-                                      as_stored(want, 1000.0), err_msg=label)  # fmt: skip
+        np.testing.assert_array_equal(
+            b["data"]["points"][:3, labels.index(label)].T, as_stored(want, 1000.0), err_msg=label
+        )
     again = read_quietly(ktk["out"] / f"{ktk['stem']}.tcpe.c3d")
     assert again.first_frame == trial.first_frame and again.units == "m"
     _, _, values, meta = opensim_table(ktk["out"] / f"{ktk['stem']}.tcpe.trc")
@@ -707,8 +823,9 @@ def test_ktk_pair_landmarks_joint_and_exports(ktk):
     factor = UNIT_TO_MM[meta["Units"]]
     trc_labels = list(trial.labels) + list(added)
     for label, want in {**replaced, **added}.items():
-        np.testing.assert_allclose(values[:, trc_labels.index(label)] * factor, want,
-                                   atol=1e-6, rtol=0, err_msg=label)  # fmt: skip
+        np.testing.assert_allclose(
+            values[:, trc_labels.index(label)] * factor, want, atol=1e-6, rtol=0, err_msg=label
+        )
 
 
 # --- tcpe batch with --segments FILE.toml ---------------------------------------------------
@@ -738,12 +855,31 @@ def test_batch_with_a_segments_file_pools_each_segment(gait, tmp_path):
     toml = tmp_path / "gait.toml"
     toml.write_text(SEGMENTS_TOML)
     out = tmp_path / "out"
-    result = invoke("batch", trials, "--segments", toml, "--static", STATIC,
-                    "--export", "trc", "--no-plots", "--jobs", 2, "--out", out)  # fmt: skip
+    result = invoke(
+        "batch",
+        trials,
+        "--segments",
+        toml,
+        "--static",
+        STATIC,
+        "--export",
+        "trc",
+        "--no-plots",
+        "--jobs",
+        2,
+        "--out",
+        out,
+    )
     assert result.exit_code == 0, result.output
     for name in ("walk1", "walk2"):
-        for suffix in ("tcpe.parquet", "tcpe-markers.parquet", "tcpe-joints.parquet",
-                       "tcpe-report.json", "tcpe-report.md", "tcpe.trc"):  # fmt: skip
+        for suffix in (
+            "tcpe.parquet",
+            "tcpe-markers.parquet",
+            "tcpe-joints.parquet",
+            "tcpe-report.json",
+            "tcpe-report.md",
+            "tcpe.trc",
+        ):
             assert (out / f"{name}.{suffix}").is_file(), (name, suffix)
         assert not (out / f"{name}.tcpe.c3d").exists()  # only what --export asks for
     pooled = json.loads((out / "tcpe-report.json").read_text())
@@ -768,8 +904,10 @@ def test_batch_with_a_segments_file_pools_each_segment(gait, tmp_path):
         assert pooled_knee["methods"][m]["frames"] == 2 * row["frames"], m
     # the file's segments, landmarks and joint are the command line's: the same tables
     for name in ("walk1", "walk2"):
-        for suffix, columns in (("tcpe-markers", ["segment", "point", "frame"]),
-                                ("tcpe-joints", ["joint", "method", "frame"])):  # fmt: skip
+        for suffix, columns in (
+            ("tcpe-markers", ["segment", "point", "frame"]),
+            ("tcpe-joints", ["joint", "method", "frame"]),
+        ):
             got = table(out / f"{name}.{suffix}.parquet").sort_values(columns)
             run = gait["markers" if suffix == "tcpe-markers" else "joints"].sort_values(columns)
             assert list(got.columns) == list(run.columns)
@@ -793,8 +931,13 @@ def test_static_missing_a_segment_marker_is_one_line_naming_it(tmp_path):
     static = read_quietly(STATIC)
     keep = [i for i, label in enumerate(static.labels) if label != "LT03"]
     lacking = tmp_path / "static_without_LT03.c3d"
-    write_c3d_arrays(lacking, [static.labels[i] for i in keep], static.points[:, keep],
-                     static.rate, first_frame=static.first_frame)  # fmt: skip
+    write_c3d_arrays(
+        lacking,
+        [static.labels[i] for i in keep],
+        static.points[:, keep],
+        static.rate,
+        first_frame=static.first_frame,
+    )
     args = [a if a != STATIC else lacking for a in GAIT_ARGS]
     result = invoke("run", LHIP, *args, "--no-plots", "--out", tmp_path / "run")
     assert result.exit_code == 2, result.output
@@ -813,16 +956,36 @@ def test_static_missing_a_segment_marker_is_one_line_naming_it(tmp_path):
 @pytest.mark.parametrize(
     ("args", "names"),
     [
-        (["--segment", "thigh=" + ",".join(THIGH), "--segment", "shank=" + ",".join(SHANK),
-          "--joint", "knee=thigh:femur"], ["femur", "knee"]),
-        (["--segment", "thigh=" + ",".join(THIGH), "--reference", "LF01,LF02,LF03"],
-         ["--reference", "SEGMENT="]),
+        (
+            [
+                "--segment",
+                "thigh=" + ",".join(THIGH),
+                "--segment",
+                "shank=" + ",".join(SHANK),
+                "--joint",
+                "knee=thigh:femur",
+            ],
+            ["femur", "knee"],
+        ),
+        (
+            ["--segment", "thigh=" + ",".join(THIGH), "--reference", "LF01,LF02,LF03"],
+            ["--reference", "SEGMENT="],
+        ),
         # a marker of two clusters has two reconstructions: an export cannot hold both
-        (["--segment", "thigh=LF01,LF02,LF03,LF04", "--segment", "shank=LF04,LT01,LT02,LT03",
-          "--export", "trc"], ["LF04", "thigh", "shank", "--export"]),
+        (
+            [
+                "--segment",
+                "thigh=LF01,LF02,LF03,LF04",
+                "--segment",
+                "shank=LF04,LT01,LT02,LT03",
+                "--export",
+                "trc",
+            ],
+            ["LF04", "thigh", "shank", "--export"],
+        ),
     ],
     ids=["unknown_segment_in_joint", "reference_without_segment", "marker_of_two_exported"],
-)  # fmt: skip
+)
 def test_segment_usage_errors_exit_2(args, names, tmp_path):
     result = invoke("run", LHIP, *args, "--no-plots", "--out", tmp_path / "out")
     assert result.exit_code == 2, result.output
@@ -839,8 +1002,17 @@ def test_segment_usage_errors_exit_2(args, names, tmp_path):
 def test_a_segments_own_truth_markers_that_are_not_rigid_are_used_with_a_warning(tmp_path):
     """Truth markers named for a segment are the user's choice, never the pendulum's default:
     where they are not rigid they are used, with a warning, as a named --reference is."""
-    result = invoke("run", LHIP, "--segment", "shank=" + ",".join(SHANK),
-                    "--reference", "shank=LTIB,LANK,LKNE", "--no-plots", "--out", tmp_path)  # fmt: skip
+    result = invoke(
+        "run",
+        LHIP,
+        "--segment",
+        "shank=" + ",".join(SHANK),
+        "--reference",
+        "shank=LTIB,LANK,LKNE",
+        "--no-plots",
+        "--out",
+        tmp_path,
+    )
     assert result.exit_code == 0, result.output
     assert "segment shank: the reference markers are not rigid" in result.output
     report = json.loads((tmp_path / f"{LHIP.stem}.tcpe-report.json").read_text())
@@ -849,8 +1021,19 @@ def test_a_segments_own_truth_markers_that_are_not_rigid_are_used_with_a_warning
 
 def test_a_static_of_another_subject_is_warned_about(tmp_path):
     other = DATA / "pycgm_Sample_Static_first40.c3d"  # pyCGM's subject, the same labels
-    result = invoke("run", LHIP, "--static", other, "--segment", "thigh=LTHI,LKNE,LASI",
-                    "--min-group", 1, "--no-plots", "--out", tmp_path)  # fmt: skip
+    result = invoke(
+        "run",
+        LHIP,
+        "--static",
+        other,
+        "--segment",
+        "thigh=LTHI,LKNE,LASI",
+        "--min-group",
+        1,
+        "--no-plots",
+        "--out",
+        tmp_path,
+    )
     assert result.exit_code == 0, result.output
     assert "the static trial is recorded at 100 Hz and the trial at 120 Hz" in result.output
     assert "the static's cluster is not this trial's shape" in result.output
@@ -863,8 +1046,17 @@ def test_a_batch_skips_its_static_and_records_it(tmp_path):
     session.mkdir()
     shutil.copy(LHIP, session / "walk.c3d")
     shutil.copy(STATIC, session / "static.c3d")
-    result = invoke("batch", session, *GAIT_ARGS[2:], "--static", session / "static.c3d",
-                    "--jobs", 1, "--out", tmp_path / "out")  # fmt: skip
+    result = invoke(
+        "batch",
+        session,
+        *GAIT_ARGS[2:],
+        "--static",
+        session / "static.c3d",
+        "--jobs",
+        1,
+        "--out",
+        tmp_path / "out",
+    )
     assert result.exit_code == 0, result.output
     assert "static.c3d is the static trial (--static): it is not analysed" in result.output
     assert not (tmp_path / "out" / "static.tcpe.parquet").exists()
@@ -874,9 +1066,11 @@ def test_a_batch_skips_its_static_and_records_it(tmp_path):
 
 
 def test_usage_mistakes_are_one_line_and_exit_2(tmp_path):
-    for args in (["--static-frames", "16:20", "--segment", "thigh=" + ",".join(THIGH)],
-                 [*GAIT_ARGS, "--export", "c3d,,trc"],
-                 ["--segment", "foot=LF01,LF02,LF03"]):  # fmt: skip
+    for args in (
+        ["--static-frames", "16:20", "--segment", "thigh=" + ",".join(THIGH)],
+        [*GAIT_ARGS, "--export", "c3d,,trc"],
+        ["--segment", "foot=LF01,LF02,LF03"],
+    ):
         result = invoke("run", LHIP, *args, "--no-plots", "--out", tmp_path)
         assert result.exit_code == 2, (args, result.output)
         assert "Traceback" not in result.output and result.output.count("tcpe: error:") == 1
@@ -884,12 +1078,21 @@ def test_usage_mistakes_are_one_line_and_exit_2(tmp_path):
 
 
 def test_one_segment_writes_its_triangles_and_the_joint_line_follows_the_pose_method(tmp_path):
-    one = invoke("run", LHIP, "--segment", "thigh=" + ",".join(THIGH), "--triangles",
-                 "--no-plots", "--out", tmp_path / "one")  # fmt: skip
+    one = invoke(
+        "run",
+        LHIP,
+        "--segment",
+        "thigh=" + ",".join(THIGH),
+        "--triangles",
+        "--no-plots",
+        "--out",
+        tmp_path / "one",
+    )
     assert one.exit_code == 0, one.output
     assert (tmp_path / "one" / f"{LHIP.stem}.tcpe-triangles.parquet").is_file()
-    rb = invoke("run", LHIP, *GAIT_ARGS, "--pose-method", "RB", "--no-plots", "--out",
-                tmp_path / "rb")  # fmt: skip
+    rb = invoke(
+        "run", LHIP, *GAIT_ARGS, "--pose-method", "RB", "--no-plots", "--out", tmp_path / "rb"
+    )
     assert rb.exit_code == 0 and "joint knee (YXZ, RB):" in rb.output
 
 
@@ -898,16 +1101,24 @@ def test_a_landmark_takes_its_segments_subject_prefix():
     from tcpe_cli.trial import Trial
 
     xyz_ = np.zeros((2, 4, 3))
-    points = SegmentPoints("arm", "combined", ("Ann:A1", "Ann:A2", "Ann:A3", "EPIC"),
-                           ("marker",) * 3 + ("landmark",), xyz_, xyz_, np.zeros((2, 4)))  # fmt: skip
+    points = SegmentPoints(
+        "arm",
+        "combined",
+        ("Ann:A1", "Ann:A2", "Ann:A3", "EPIC"),
+        ("marker",) * 3 + ("landmark",),
+        xyz_,
+        xyz_,
+        np.zeros((2, 4)),
+    )
     trial = Trial(("Ann:A1", "Ann:A2", "Ann:A3", "rig:R1"), np.zeros((2, 4, 3)), 100.0)
     assert list(export_points(trial, [points]).added) == ["Ann:EPIC"]
 
 
 def test_frames_without_a_pose_where_markers_were_measured_are_said(tmp_path):
     pc = DATA / "pc_int.c3d"
-    result = invoke("run", pc, "--segment", "shank=RSK1,RSK2,RSK3,RTA1,RFT1", "--no-plots",
-                    "--out", tmp_path)  # fmt: skip
+    result = invoke(
+        "run", pc, "--segment", "shank=RSK1,RSK2,RSK3,RTA1,RFT1", "--no-plots", "--out", tmp_path
+    )
     assert result.exit_code == 0, result.output
     assert "frames with markers measured have no combined pose" in result.output
 
@@ -915,9 +1126,23 @@ def test_frames_without_a_pose_where_markers_were_measured_are_said(tmp_path):
 def test_the_one_segment_form_takes_landmarks_and_a_static(tmp_path):
     """--cluster is the one segment 'cluster': --landmark cluster=... and --static work on it,
     and its per-frame table keeps the columns of a run without segments (no segment column)."""
-    result = invoke("run", LHIP, "--cluster", ",".join(SHANK), "--reference", "none", "--axis", "y",
-                    "--landmark", "cluster=LANK", "--static", STATIC, "--no-plots", "--out",
-                    tmp_path)  # fmt: skip
+    result = invoke(
+        "run",
+        LHIP,
+        "--cluster",
+        ",".join(SHANK),
+        "--reference",
+        "none",
+        "--axis",
+        "y",
+        "--landmark",
+        "cluster=LANK",
+        "--static",
+        STATIC,
+        "--no-plots",
+        "--out",
+        tmp_path,
+    )
     assert result.exit_code == 0, result.output
     frames = table(tmp_path / f"{LHIP.stem}.tcpe.parquet")
     assert "segment" not in frames.columns and len(frames) == read_quietly(LHIP).n_frames
@@ -925,15 +1150,25 @@ def test_the_one_segment_form_takes_landmarks_and_a_static(tmp_path):
     lank = markers[markers["point"] == "LANK"]
     assert set(lank["kind"]) == {"landmark"} and set(lank["segment"]) == {"cluster"}
     assert 0.5 < lank["distance_mm"].median() < 20.0  # a worn malleolus marker, from the shank
-    wrong = invoke("run", LHIP, "--cluster", ",".join(SHANK), "--landmark", "shank=LANK",
-                   "--no-plots", "--out", tmp_path / "wrong")  # fmt: skip
+    wrong = invoke(
+        "run",
+        LHIP,
+        "--cluster",
+        ",".join(SHANK),
+        "--landmark",
+        "shank=LANK",
+        "--no-plots",
+        "--out",
+        tmp_path / "wrong",
+    )
     assert wrong.exit_code == 2 and "named 'cluster'" in wrong.output
 
 
 def test_the_20_marker_limit_applies_per_segment(tmp_path):
     trial = read_quietly(LHIP)
     markers = [lab for k, lab in enumerate(trial.labels) if not trial.missing[:, k].all()]
-    result = invoke("run", LHIP, "--segment", "body=" + ",".join(markers[:21]), "--no-plots",
-                    "--out", tmp_path)  # fmt: skip
+    result = invoke(
+        "run", LHIP, "--segment", "body=" + ",".join(markers[:21]), "--no-plots", "--out", tmp_path
+    )
     assert result.exit_code == 2, result.output
     assert "--segment body: the segment has 21 markers (1,330 TCPEs), more than 20" in result.output

@@ -45,8 +45,16 @@ def _clean_env(**extra: str) -> dict[str, str]:
 
 
 def _run(cmd, *, cwd: Path, env: dict[str, str], timeout: float) -> subprocess.CompletedProcess:
-    return subprocess.run([str(c) for c in cmd], check=False, cwd=cwd, env=env, capture_output=True,
-                          text=True, timeout=timeout, stdin=subprocess.DEVNULL)  # fmt: skip
+    return subprocess.run(
+        [str(c) for c in cmd],
+        check=False,
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        stdin=subprocess.DEVNULL,
+    )
 
 
 def _skip_if_no_index(done: subprocess.CompletedProcess, what: str) -> None:
@@ -169,16 +177,22 @@ def test_wheel_without_extras_runs_and_names_the_dask_extra(tmp_path):
     bindir = venv / ("Scripts" if os.name == "nt" else "bin")
     python = bindir / "python"
     pip = [sys.executable, "-m", "pip", "--python", python] if outer_pip else [python, "-m", "pip"]
-    done = _run([*pip, "install", "--no-input", wheel],  # no extras
-                cwd=tmp_path, env=env, timeout=240)  # fmt: skip
+    done = _run(
+        [*pip, "install", "--no-input", wheel],  # no extras
+        cwd=tmp_path,
+        env=env,
+        timeout=240,
+    )
     _skip_if_no_index(done, "installing the wheel's dependencies")
 
     # the tcpe there is the wheel's, that environment has no Dask, the package says it is typed
     # (PEP 561) and its API runs
-    probe = ("import importlib.util, pathlib, sys, tcpe_cli; print(tcpe_cli.__file__); "
-             "print(importlib.util.find_spec('dask') is None); "
-             "print(pathlib.Path(tcpe_cli.__file__).with_name('py.typed').is_file()); "
-             "print(tcpe_cli.analyse(sys.argv[1]).report.kind.value)")  # fmt: skip
+    probe = (
+        "import importlib.util, pathlib, sys, tcpe_cli; print(tcpe_cli.__file__); "
+        "print(importlib.util.find_spec('dask') is None); "
+        "print(pathlib.Path(tcpe_cli.__file__).with_name('py.typed').is_file()); "
+        "print(tcpe_cli.analyse(sys.argv[1]).report.kind.value)"
+    )
     done = _run([python, "-c", probe, SAMPLE], cwd=tmp_path, env=env, timeout=120)
     assert done.returncode == 0, done.stderr
     where, no_dask, typed, kind = done.stdout.split()
@@ -203,7 +217,8 @@ def test_wheel_without_extras_runs_and_names_the_dask_extra(tmp_path):
     folder = tmp_path / "batch"
     folder.mkdir()
     shutil.copy(SAMPLE, folder)
-    done = _run([tcpe, "batch", folder, "--scheduler", SCHEDULER], cwd=tmp_path, env=env,
-                timeout=120)  # fmt: skip
+    done = _run(
+        [tcpe, "batch", folder, "--scheduler", SCHEDULER], cwd=tmp_path, env=env, timeout=120
+    )
     line = _one_line_error(done)
     assert "tcpe-cli[dask]" in line, line

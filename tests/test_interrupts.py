@@ -26,14 +26,17 @@ from tcpe_cli.locks import LOCK_NAME, folder_lock
 from tcpe_cli.simulate import simulate_trial
 from tcpe_cli.trial import Trial
 
-pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(),
-                                reason="reads the process table from /proc")  # fmt: skip
+pytestmark = pytest.mark.skipif(
+    not Path("/proc/self/stat").exists(), reason="reads the process table from /proc"
+)
 
 TCPE = Path(sys.executable).parent / "tcpe"
 N_TRIALS = 6
 # what the batch says last when interrupted
-SUMMARY = re.compile(r"tcpe: interrupted \((SIGINT|SIGTERM)\): (\d+) of (\d+) trials done, "
-                     r"(\d+) stopped, (\d+) not started; partial pooled report: (.+)$")  # fmt: skip
+SUMMARY = re.compile(
+    r"tcpe: interrupted \((SIGINT|SIGTERM)\): (\d+) of (\d+) trials done, "
+    r"(\d+) stopped, (\d+) not started; partial pooled report: (.+)$"
+)
 
 
 @pytest.fixture(scope="module")
@@ -42,8 +45,9 @@ def archive(tmp_path_factory):
     folder = tmp_path_factory.mktemp("archive")
     for k in range(N_TRIALS):
         trial = simulate_trial(30 + k, n_cycles=1)
-        write_c3d(Trial(trial.labels, np.tile(trial.points, (30, 1, 1)), trial.rate),
-                  folder / f"t{k}.c3d")  # fmt: skip
+        write_c3d(
+            Trial(trial.labels, np.tile(trial.points, (30, 1, 1)), trial.rate), folder / f"t{k}.c3d"
+        )
     return folder
 
 
@@ -64,9 +68,15 @@ class Tool:
     stderr read line by line as it comes."""
 
     def __init__(self, *args, cwd=None):
-        self.proc = subprocess.Popen([TCPE, *map(str, args)], cwd=cwd, text=True,
-                                     stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                     stderr=subprocess.PIPE, start_new_session=True)  # fmt: skip
+        self.proc = subprocess.Popen(
+            [TCPE, *map(str, args)],
+            cwd=cwd,
+            text=True,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            start_new_session=True,
+        )
         self.lines: list[str] = []
         self.reader = threading.Thread(target=self._read, daemon=True)
         self.reader.start()
@@ -147,8 +157,11 @@ def assert_no_process_left(pgid: int, timeout: float = 10.0) -> None:
 
 def assert_no_partial_file(*folders: Path) -> None:
     for folder in folders:
-        partial = [p for p in folder.rglob("*") if p.name.endswith(".part")
-                   or p.name.startswith(".tcpe-staging")]  # fmt: skip
+        partial = [
+            p
+            for p in folder.rglob("*")
+            if p.name.endswith(".part") or p.name.startswith(".tcpe-staging")
+        ]
         assert partial == [], partial
 
 
@@ -249,11 +262,13 @@ def test_run_interrupted_says_so_in_one_line(start, wide_c3d, tmp_path, signame,
     """`tcpe run` stopped while its C3D parser process reads the file, or while the engine
     runs (its outputs being written): one line, 130 or 143, nothing left."""
     out = tmp_path / "out"
-    tool = start("run", wide_c3d, "--out", out, "--no-plots", "--triangles",
-                 "--cluster", "markers5-11")  # fmt: skip
+    tool = start(
+        "run", wide_c3d, "--out", out, "--no-plots", "--triangles", "--cluster", "markers5-11"
+    )
     if phase == "c3d-parser":
-        tool.wait_for(lambda: any("_c3d_worker" in command
-                                  for _, command in group_members(tool.proc.pid)))  # fmt: skip
+        tool.wait_for(
+            lambda: any("_c3d_worker" in command for _, command in group_members(tool.proc.pid))
+        )
     else:
         tool.wait_for(lambda: any(out.glob(".tcpe-staging.*/*")))
     tool.signal_group(signal.Signals[signame])
@@ -272,8 +287,13 @@ def test_a_second_batch_into_the_same_folder_refuses_at_once(start, archive, tmp
     first = start("batch", archive, "--out", out, "--jobs", 1)
     first.wait_for(lambda: first.progress() >= 1)
     start = time.monotonic()
-    second = subprocess.run([TCPE, "batch", archive, "--out", out, "--threshold", "0.2"],
-                            capture_output=True, text=True, timeout=60, check=False)  # fmt: skip
+    second = subprocess.run(
+        [TCPE, "batch", archive, "--out", out, "--threshold", "0.2"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert time.monotonic() - start < 10
     assert second.returncode == 1
     lines = second.stderr.splitlines()
@@ -299,8 +319,9 @@ def test_without_out_the_report_folder_and_the_trial_folders_are_locked(
         with folder_lock(held):
             result = runner.invoke(app, ["batch", str(archive / "t0.c3d")])
         assert result.exit_code == 1, result.output
-        assert result.output.startswith(f"tcpe: error: {held}: another tcpe batch (pid "
-                                        f"{os.getpid()} on host "), result.output  # fmt: skip
+        assert result.output.startswith(
+            f"tcpe: error: {held}: another tcpe batch (pid {os.getpid()} on host "
+        ), result.output
     assert not (work / "tcpe-report.md").exists()
     assert (archive / LOCK_NAME).is_file()
 
@@ -318,8 +339,18 @@ def test_a_worker_that_dies_fails_its_own_task_only():
     from tcpe_cli.pool import run_in_workers
 
     results = {}
-    run = run_in_workers([(k, (k,)) for k in ["a", "die", "b", "c"]], die_on, results.__setitem__,
-                         n_workers=2, context=_mp_context(), lost=lambda m: f"lost: {m}")  # fmt: skip
-    assert results == {"a": "A", "b": "B", "c": "C",
-                       "die": "lost: the worker process ended with exit code 3"}  # fmt: skip
+    run = run_in_workers(
+        [(k, (k,)) for k in ["a", "die", "b", "c"]],
+        die_on,
+        results.__setitem__,
+        n_workers=2,
+        context=_mp_context(),
+        lost=lambda m: f"lost: {m}",
+    )
+    assert results == {
+        "a": "A",
+        "b": "B",
+        "c": "C",
+        "die": "lost: the worker process ended with exit code 3",
+    }
     assert run.stopped == [] and run.not_started == []

@@ -37,10 +37,16 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 @pytest.mark.skipif(sys.platform != "linux", reason="ru_maxrss is in kB on Linux")
 def test_one_hour_of_seven_markers_stays_under_1_gb(tmp_path):
     path, out = tmp_path / "hour.csv", tmp_path / "out"
-    subprocess.run([sys.executable, "-c", MAKE.format(n=ONE_HOUR), str(path)], check=True,
-                   timeout=600)  # fmt: skip
-    done = subprocess.run([sys.executable, "-c", RUN, str(path), str(out)],
-                          capture_output=True, text=True, timeout=900, check=False)  # fmt: skip
+    subprocess.run(
+        [sys.executable, "-c", MAKE.format(n=ONE_HOUR), str(path)], check=True, timeout=600
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", RUN, str(path), str(out)],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        check=False,
+    )
     assert done.returncode == 0, done.stderr
     peak_kb = int(done.stdout.split()[-1])
     print(f"peak resident memory {peak_kb / 1024:.0f} MB")

@@ -77,22 +77,25 @@ def test_threads_beyond_the_cores_are_not_started(monkeypatch):
     points = X + rng.normal(size=(400, 5, 3))
     settings = EngineSettings(threads=1000, chunk_elements=2_000)
     many = analyse_cluster(points, X, [0, 0, 1], settings=settings)
-    one = analyse_cluster(points, X, [0, 0, 1], settings=EngineSettings(threads=1,
-                                                                         chunk_elements=2_000))
+    one = analyse_cluster(
+        points, X, [0, 0, 1], settings=EngineSettings(threads=1, chunk_elements=2_000)
+    )
     assert started == ([] if available_cores() == 1 else [available_cores()])
     np.testing.assert_array_equal(many.angles["combined"], one.angles["combined"])
 
 
 def test_too_many_threads_is_said_once(trial, tmp_path):
-    result = CliRunner().invoke(app, ["run", str(trial), "--out", str(tmp_path), "--no-plots",
-                                      "--threads", "1000"])  # fmt: skip
+    result = CliRunner().invoke(
+        app, ["run", str(trial), "--out", str(tmp_path), "--no-plots", "--threads", "1000"]
+    )
     assert result.exit_code == 0, result.output
     notes = [line for line in result.output.splitlines() if "--threads 1000" in line]
     assert len(notes) == 1 and f"may use {available_cores()} core" in notes[0]
 
 
-def test_progress_alone_does_not_make_the_engine_build_per_tcpe_arrays(trial, tmp_path,
-                                                                       monkeypatch):
+def test_progress_alone_does_not_make_the_engine_build_per_tcpe_arrays(
+    trial, tmp_path, monkeypatch
+):
     from tcpe_cli import pipeline
 
     asked = []

@@ -36,8 +36,9 @@ def invoke(*args):
 
 def tcpe(*args, cwd: Path) -> subprocess.CompletedProcess:
     """The console script, as a user runs it: Python's default warning filters, real stderr."""
-    return subprocess.run([TCPE, *map(str, args)], capture_output=True, text=True, cwd=cwd,
-                          timeout=300, check=False)  # fmt: skip
+    return subprocess.run(
+        [TCPE, *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=300, check=False
+    )
 
 
 @pytest.fixture(scope="module")
@@ -69,8 +70,9 @@ def test_a_file_warning_is_one_line_once(blank_units, command, tmp_path):
 
 
 @pytest.mark.parametrize("jobs", ["1", "2"])
-def test_batch_prints_each_trials_warnings_once_apart_from_its_progress(blank_units, jobs,
-                                                                        tmp_path):  # fmt: skip
+def test_batch_prints_each_trials_warnings_once_apart_from_its_progress(
+    blank_units, jobs, tmp_path
+):
     done = tcpe("batch", "trials", "--jobs", jobs, "--out", tmp_path, cwd=blank_units.parent)
     assert done.returncode == 0, done.stderr
     assert "InputFileWarning" not in done.stderr and ".py:" not in done.stderr, done.stderr
@@ -115,16 +117,24 @@ def test_numeric_labels_are_still_markers_in_the_axis():
 def test_run_with_a_two_number_axis_is_one_usage_line(blank_units, tmp_path):
     result = invoke("run", blank_units / "Gait.c3d", "--axis", "1,2", "--out", tmp_path)
     assert result.exit_code == 2, result.output
-    assert result.output.strip().splitlines()[-1].endswith(
-        "--axis: a vector needs three components x,y,z (as '0,1,0'), got 2 in '1,2'; or give "
-        "two markers, or a lab axis x, y or z")  # fmt: skip
+    assert (
+        result.output.strip()
+        .splitlines()[-1]
+        .endswith(
+            "--axis: a vector needs three components x,y,z (as '0,1,0'), got 2 in '1,2'; or give "
+            "two markers, or a lab axis x, y or z"
+        )
+    )
 
 
 @pytest.mark.parametrize("command", ["run", "batch"])
-@pytest.mark.parametrize("out,said", [
-    ("afile", "afile: expected an output folder, found a file"),
-    ("afile/sub", "afile/sub: expected an output folder, but afile is a file"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "out,said",
+    [
+        ("afile", "afile: expected an output folder, found a file"),
+        ("afile/sub", "afile/sub: expected an output folder, but afile is a file"),
+    ],
+)
 def test_an_out_that_is_a_file_is_one_line(blank_units, tmp_path, command, out, said):
     (tmp_path / "afile").write_text("keep me")
     done = tcpe(command, blank_units / "Gait.c3d", "--out", out, "--no-plots", cwd=tmp_path)
@@ -141,17 +151,21 @@ def nexus_text():
     return (DATA / "pyomeca_markers_first60.csv").read_text(encoding="utf-8")
 
 
-@pytest.mark.parametrize("encoding,found", [
-    ("utf-16", "found UTF-16 text: export the CSV as UTF-8 or ASCII"),  # with its BOM
-    ("utf-16-le", "found UTF-16 text (without a byte-order mark)"),
-    ("utf-16-be", "found UTF-16 text (without a byte-order mark)"),
-    ("utf-32", "found UTF-32 text"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "encoding,found",
+    [
+        ("utf-16", "found UTF-16 text: export the CSV as UTF-8 or ASCII"),  # with its BOM
+        ("utf-16-le", "found UTF-16 text (without a byte-order mark)"),
+        ("utf-16-be", "found UTF-16 text (without a byte-order mark)"),
+        ("utf-32", "found UTF-32 text"),
+    ],
+)
 def test_a_utf16_csv_is_said_to_be_utf16(nexus_text, tmp_path, encoding, found):
     path = tmp_path / "export.csv"
     path.write_bytes(nexus_text.encode(encoding))
-    with pytest.raises(InputFileError, match=re.escape(f"expected UTF-8 or ASCII text, {found}")
-                       ) as info:  # fmt: skip
+    with pytest.raises(
+        InputFileError, match=re.escape(f"expected UTF-8 or ASCII text, {found}")
+    ) as info:
         read_trial(path)
     assert "Trajectories" not in str(info.value) and info.value.path == path
 
@@ -171,10 +185,22 @@ def test_binary_data_named_csv_is_said_to_be_binary(tmp_path):
 
 
 def test_compare_paper_with_reference_none_says_so_once(blank_units, tmp_path):
-    base = ("batch", blank_units, "--reference", "none", "--cluster", "markers5-11", "--out",
-            tmp_path, "--jobs", "1")  # fmt: skip
-    said = ("tcpe: warning: --compare-paper is ignored with --reference none: the paper's "
-            "Table 1 holds errors against a ground truth")  # fmt: skip
+    base = (
+        "batch",
+        blank_units,
+        "--reference",
+        "none",
+        "--cluster",
+        "markers5-11",
+        "--out",
+        tmp_path,
+        "--jobs",
+        "1",
+    )
+    said = (
+        "tcpe: warning: --compare-paper is ignored with --reference none: the paper's "
+        "Table 1 holds errors against a ground truth"
+    )
     result = invoke(*base, "--compare-paper")
     assert result.exit_code == 0, result.output
     assert result.output.splitlines().count(said) == 1

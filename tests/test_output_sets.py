@@ -75,7 +75,10 @@ def test_a_rerun_without_plots_removes_the_old_figures_and_says_so(trial, tmp_pa
     result = invoke("run", trial, "--out", out, "--no-plots")
     assert result.exit_code == 0, result.output
     assert sorted(p.name for p in out.iterdir()) == [
-        "swing.tcpe-report.json", "swing.tcpe-report.md", "swing.tcpe.parquet"]  # fmt: skip
+        "swing.tcpe-report.json",
+        "swing.tcpe-report.md",
+        "swing.tcpe.parquet",
+    ]
     warning = [line for line in result.output.splitlines() if "earlier run" in line]
     assert len(warning) == 1 and "swing.tcpe-fig-angles.png" in warning[0]
     assert "swing.tcpe-triangles.parquet" in warning[0]
@@ -121,8 +124,14 @@ def _tcpe(*args, env=None):
     import sys
 
     tcpe = Path(sys.executable).parent / "tcpe"
-    return subprocess.run([tcpe, *map(str, args)], capture_output=True, text=True, timeout=120,
-                          env={**os.environ, **(env or {})}, check=False)  # fmt: skip
+    return subprocess.run(
+        [tcpe, *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, **(env or {})},
+        check=False,
+    )
 
 
 @pytest.mark.parametrize("where", ["file", "impossible"])
@@ -144,17 +153,25 @@ def test_standard_output_on_a_full_device_is_one_line(trial, tmp_path):
 
     tcpe = Path(sys.executable).parent / "tcpe"
     with open("/dev/full", "w") as full:
-        done = subprocess.run([tcpe, "run", trial, "--out", tmp_path, "--no-plots"], stdout=full,
-                              stderr=subprocess.PIPE, text=True, timeout=120, check=False)  # fmt: skip
+        done = subprocess.run(
+            [tcpe, "run", trial, "--out", tmp_path, "--no-plots"],
+            stdout=full,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=120,
+            check=False,
+        )
     assert done.returncode == 1
-    assert done.stderr.strip() == ("tcpe: error: cannot write to standard output: "
-                                   "No space left on device")  # fmt: skip
+    assert done.stderr.strip() == (
+        "tcpe: error: cannot write to standard output: No space left on device"
+    )
     assert (tmp_path / "swing.tcpe.parquet").is_file()  # the outputs were written before
 
 
 def test_a_terminal_without_the_en_dash_gets_plain_tables(trial, tmp_path):
-    done = _tcpe("run", trial, "--out", tmp_path, "--no-plots",
-                 env={"PYTHONIOENCODING": "ascii:strict"})  # fmt: skip
+    done = _tcpe(
+        "run", trial, "--out", tmp_path, "--no-plots", env={"PYTHONIOENCODING": "ascii:strict"}
+    )
     assert done.returncode == 0, done.stderr
     assert "| combined | (" in done.stdout and " - " in done.stdout and "–" not in done.stdout
 
@@ -167,18 +184,25 @@ def test_a_run_on_a_c3d_imports_neither_pandas_nor_matplotlib_nor_ezc3d(trial, t
     import subprocess
     import sys
 
-    code = ("import sys, json\n"
-            "from tcpe_cli.cli import entry\n"
-            "sys.argv = ['tcpe', 'run', sys.argv[1], '--out', sys.argv[2], '--no-plots',\n"
-            "            '--triangles']\n"
-            "try:\n"
-            "    entry()\n"
-            "except SystemExit:\n"
-            "    pass\n"
-            "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules} & "
-            "{'pandas', 'matplotlib', 'ezc3d', 'scipy'})))\n")  # fmt: skip
-    done = subprocess.run([sys.executable, "-c", code, str(trial), str(tmp_path)],
-                          capture_output=True, text=True, timeout=120, check=False)  # fmt: skip
+    code = (
+        "import sys, json\n"
+        "from tcpe_cli.cli import entry\n"
+        "sys.argv = ['tcpe', 'run', sys.argv[1], '--out', sys.argv[2], '--no-plots',\n"
+        "            '--triangles']\n"
+        "try:\n"
+        "    entry()\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules} & "
+        "{'pandas', 'matplotlib', 'ezc3d', 'scipy'})))\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code, str(trial), str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout.strip().splitlines()[-1]) == []
 
@@ -208,8 +232,9 @@ def test_a_ctrl_c_while_the_set_moves_waits_until_it_has_moved(tmp_path, monkeyp
     assert sorted(p.name for p in out.iterdir()) == ["a.json", "a.md", "a.parquet"]
 
 
-def test_a_signal_during_the_move_leaves_a_complete_trial_its_caller_can_report(trial, tmp_path,
-                                                                              monkeypatch):
+def test_a_signal_during_the_move_leaves_a_complete_trial_its_caller_can_report(
+    trial, tmp_path, monkeypatch
+):
     """A batch worker interrupted while a trial's set moves into place still reports it: the
     signal comes through after the move, carrying the trial's result."""
     import os
@@ -230,4 +255,7 @@ def test_a_signal_during_the_move_leaves_a_complete_trial_its_caller_can_report(
     errors, report = caught.value.completed
     assert report.trial == "swing" and errors.frames == report.frames
     assert sorted(p.name for p in tmp_path.iterdir()) == [
-        "swing.tcpe-report.json", "swing.tcpe-report.md", "swing.tcpe.parquet"]  # fmt: skip
+        "swing.tcpe-report.json",
+        "swing.tcpe-report.md",
+        "swing.tcpe.parquet",
+    ]

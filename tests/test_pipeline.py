@@ -16,14 +16,23 @@ from tcpe_cli.table1 import ReportKind, pooled_report, table1, trial_errors
 from tcpe_cli.trial import Trial
 
 FRAME_COLUMNS = (
-    ["frame", "time_s"] + [f"phi_{m}" for m in METHODS]
+    ["frame", "time_s"]
+    + [f"phi_{m}" for m in METHODS]
     + [f"q_{m}_{c}" for m in METHODS for c in "wxyz"]
     + [f"t_{m}_{c}" for m in METHODS for c in "xyz"]
-    + ["E_max_all", "E_max_combined", "E_HD", "dphi_max_all", "dphi_max_combined",
-       "n_tcpe", "n_E", "n_dphi", "n_combined", "deformable"]
-)  # fmt: skip
-
-
+    + [
+        "E_max_all",
+        "E_max_combined",
+        "E_HD",
+        "dphi_max_all",
+        "dphi_max_combined",
+        "n_tcpe",
+        "n_E",
+        "n_dphi",
+        "n_combined",
+        "deformable",
+    ]
+)
 
 
 def test_defaults_follow_the_papers_layout():
@@ -75,12 +84,15 @@ def test_usage_errors():
         select(Trial(trial.labels, pts, 120.0), Settings())
     with pytest.raises(SettingsError, match="threshold"):
         Settings(threshold=2)
-    with pytest.raises(SettingsError, match="3-marker cluster has 1 TCPE, fewer than --min-group 3"):
+    with pytest.raises(
+        SettingsError, match="3-marker cluster has 1 TCPE, fewer than --min-group 3"
+    ):
         select(trial, Settings(cluster="S1,S2,S3"))
     with pytest.raises(SettingsError, match="5-marker cluster has 10 TCPEs"):
         select(trial, Settings(cluster="markers5-9", min_group=20))
-    wide = Trial([f"M{k}" for k in range(26)], np.random.default_rng(1).normal(size=(3, 26, 3)),
-                 100.0)  # fmt: skip
+    wide = Trial(
+        [f"M{k}" for k in range(26)], np.random.default_rng(1).normal(size=(3, 26, 3)), 100.0
+    )
     with pytest.raises(SelectionError, match="22 markers .1,540 TCPEs.*name them with --cluster"):
         select(wide, Settings())
     assert len(select(wide, Settings(cluster="markers5-26")).cluster) == 22
@@ -131,8 +143,19 @@ def test_triangle_table_streams_one_row_per_frame_and_tcpe(tmp_path):
     with TriangleTableWriter(path, [f"T{k}" for k in range(20)], trial.first_frame, {"k": 1}) as w:
         tr = analyse_trial(trial, Settings(), on_chunk=w.write)
     df = pq.read_table(path).to_pandas()
-    assert list(df.columns) == ["frame", "tcpe", "phi", "E_norm", "dphi_norm", "N_E", "N_dphi",
-                                "N_combined", "in_E", "in_dphi", "in_combined"]  # fmt: skip
+    assert list(df.columns) == [
+        "frame",
+        "tcpe",
+        "phi",
+        "E_norm",
+        "dphi_norm",
+        "N_E",
+        "N_dphi",
+        "N_combined",
+        "in_E",
+        "in_dphi",
+        "in_combined",
+    ]
     assert len(df) == 300 * 20
     assert df["frame"].iloc[0] == 10 and df["tcpe"].iloc[21] == "T1"
     sizes = df.groupby("frame")["in_combined"].sum().to_numpy()
@@ -167,7 +190,8 @@ def test_table1_numbers_by_hand():
     assert report.methods["combined"]["error_max"] == pytest.approx(e.max())
     base = report.methods["all"]["rmse"]
     assert report.methods["RB"]["improvement_pct"] == pytest.approx(
-        100 * (base - report.methods["RB"]["rmse"]) / base)
+        100 * (base - report.methods["RB"]["rmse"]) / base
+    )
     assert report.frames_compared == trial.n_frames
     pooled = pooled_report([te, te])
     assert pooled.frames == 2 * trial.n_frames

@@ -54,12 +54,14 @@ def outputs_file(pendulum, tmp_path_factory):
     labels with the subject, declared in POINT:ANGLES... without it; SOFT7 declared modelled."""
     folder = tmp_path_factory.mktemp("kinds")
     extra = [label for labels in EXTRA.values() for label in labels]
-    labels = [f"Pend:{s}" for s in (*pendulum.labels[:2], extra[0], *pendulum.labels[2:],
-                                    *extra[1:])]  # fmt: skip
+    labels = [
+        f"Pend:{s}" for s in (*pendulum.labels[:2], extra[0], *pendulum.labels[2:], *extra[1:])
+    ]
     rng = np.random.default_rng(5)
     angles = rng.uniform(-90, 90, (pendulum.n_frames, len(extra), 3))
-    points = np.concatenate([pendulum.points[:, :2], angles[:, :1], pendulum.points[:, 2:],
-                             angles[:, 1:]], axis=1)  # fmt: skip
+    points = np.concatenate(
+        [pendulum.points[:, :2], angles[:, :1], pendulum.points[:, 2:], angles[:, 1:]], axis=1
+    )
     path = folder / "outputs.c3d"
     write_c3d_arrays(path, labels, points, pendulum.rate)
     c3d = ezc3d.c3d(str(path))
@@ -85,8 +87,9 @@ def test_pycgm_angles_are_kept_apart_from_the_markers():
     everything = ezc3d.c3d(str(PYCGM))["data"]["points"][:3].transpose(2, 1, 0)
     labels = list(point["LABELS"]["value"])
     keep = [labels.index(label) for label in trial.labels]
-    expected = np.where((everything[:, keep] == 0).all(-1, keepdims=True), np.nan,
-                        everything[:, keep])  # fmt: skip
+    expected = np.where(
+        (everything[:, keep] == 0).all(-1, keepdims=True), np.nan, everything[:, keep]
+    )
     np.testing.assert_array_equal(trial.points, expected)
 
 
@@ -101,8 +104,9 @@ def test_vicon_angles_are_kept_apart_from_the_markers():
 def test_every_declared_kind_and_modelled_markers(outputs_file, pendulum):
     trial = read_trial(outputs_file)
     assert trial.labels == tuple(f"Pend:{s}" for s in pendulum.labels)
-    assert trial.other_points == {kind.lower(): tuple(f"Pend:{s}" for s in names)
-                                  for kind, names in EXTRA.items()}  # fmt: skip
+    assert trial.other_points == {
+        kind.lower(): tuple(f"Pend:{s}" for s in names) for kind, names in EXTRA.items()
+    }
     assert trial.modelled == {"Pend:SOFT7"}  # a modelled marker stays a marker
     np.testing.assert_allclose(trial.points, pendulum.points, rtol=0, atol=1e-3)
 
@@ -142,18 +146,25 @@ def test_marker_numbers_count_markers_only(outputs_file, pendulum):
 
 
 @pytest.mark.parametrize("option", ["--cluster", "--reference"])
-@pytest.mark.parametrize("name,kind", [("LHipAngles", "an angle"), ("Pend:LHipForce", "a force"),
-                                       ("LHipMoment", "a moment"), ("LHipPower", "a power"),
-                                       ("LStepLength", "a scalar"),
-                                       ("LGroundReaction", "a reaction")])  # fmt: skip
-def test_a_model_output_in_a_selection_is_refused_naming_its_kind(outputs_file, option, name,
-                                                                   kind):  # fmt: skip
+@pytest.mark.parametrize(
+    "name,kind",
+    [
+        ("LHipAngles", "an angle"),
+        ("Pend:LHipForce", "a force"),
+        ("LHipMoment", "a moment"),
+        ("LHipPower", "a power"),
+        ("LStepLength", "a scalar"),
+        ("LGroundReaction", "a reaction"),
+    ],
+)
+def test_a_model_output_in_a_selection_is_refused_naming_its_kind(outputs_file, option, name, kind):
     trial = read_trial(outputs_file)
     with pytest.raises(SelectionError) as info:
         parse_selection(f"SOFT1,SOFT2,{name}", trial.labels, option, others=trial.other_points)
     message = str(info.value)
-    assert message.startswith(f"{option}: 'Pend:{name.removeprefix('Pend:')}' is {kind}, "
-                              "not a marker")  # fmt: skip
+    assert message.startswith(
+        f"{option}: 'Pend:{name.removeprefix('Pend:')}' is {kind}, not a marker"
+    )
     assert "Did you mean" not in message and "Available" not in message
 
 
@@ -181,8 +192,9 @@ def test_the_engine_never_sees_model_outputs(outputs_file):
 
 
 def test_run_refuses_an_angle_in_the_cluster_in_one_line(tmp_path):
-    result = invoke("run", PYCGM, "--cluster", "LTHI,LKNE,LTIB,LKneeAngles", "--out", tmp_path,
-                    "--no-plots")  # fmt: skip
+    result = invoke(
+        "run", PYCGM, "--cluster", "LTHI,LKNE,LTIB,LKneeAngles", "--out", tmp_path, "--no-plots"
+    )
     assert result.exit_code == 2, result.output
     lines = result.output.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("tcpe: error: "), result.output

@@ -25,9 +25,10 @@ def section_blocks(text: str, title: str) -> list[tuple[int, str]]:
     with the README's 0-based line number of its first line."""
     match = re.search(rf"^## {re.escape(title)}\n(.*?)(?=^## |\Z)", text, re.MULTILINE | re.DOTALL)
     assert match, f"README.md has no section '## {title}'"
-    return [(text.count("\n", 0, match.start(1) + block.start(1)), block.group(1))
-            for block in re.finditer(r"^```python\n(.*?)^```", match.group(1),
-                                     re.MULTILINE | re.DOTALL)]  # fmt: skip
+    return [
+        (text.count("\n", 0, match.start(1) + block.start(1)), block.group(1))
+        for block in re.finditer(r"^```python\n(.*?)^```", match.group(1), re.MULTILINE | re.DOTALL)
+    ]
 
 
 BLOCKS = section_blocks((ROOT / "README.md").read_text(encoding="utf-8"), SECTION)
@@ -66,7 +67,8 @@ def test_readme_block_runs(line, code, in_sample_folder, analysed):
     if ">>>" in code:
         test = doctest.DocTestParser().get_doctest(code, {}, "README", "README.md", line)
         runner = doctest.DocTestRunner(
-            verbose=False, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+            verbose=False, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
+        )
         runner.run(test, out=lambda report: pytest.fail(report, pytrace=False))
         assert runner.summarize(verbose=False).attempted == len(test.examples) > 0
         return
@@ -78,8 +80,7 @@ def test_readme_block_runs(line, code, in_sample_folder, analysed):
     for column in ("phi_true", "phi_combined", "phi_E", "phi_HD", "phi_RB"):
         # the pyomeca block takes its axis from frame 0, the pipeline from every frame
         tolerance = 1e-6 if "kineticstoolkit" in imported(code) else 0.1
-        np.testing.assert_allclose(table[column], expected[column], atol=tolerance,
-                                   err_msg=column)  # fmt: skip
+        np.testing.assert_allclose(table[column], expected[column], atol=tolerance, err_msg=column)
 
 
 def test_the_plain_numpy_path_of_the_pyomeca_block(analysed):
@@ -92,8 +93,9 @@ def test_the_plain_numpy_path_of_the_pyomeca_block(analysed):
     trial = tcpe_cli.read_trial(ROOT / "sample_data" / "pendulum_trial1.c3d")
     xyz = trial.points  # (frames, markers, 3), mm, as the block's xyz
     soft, rod = xyz[:, 4:11], xyz[:, :4]
-    res = analyse_cluster(soft, soft[0], xyz[0, 1] - xyz[0, 0], true_points=rod,
-                          true_reference=rod[0])  # fmt: skip
+    res = analyse_cluster(
+        soft, soft[0], xyz[0, 1] - xyz[0, 0], true_points=rod, true_reference=rod[0]
+    )
     table = pd.DataFrame({f"phi_{m}": a for m, a in res.angles.items()}, index=trial.times)
     for column in ("phi_true", "phi_combined", "phi_HD"):
         np.testing.assert_allclose(table[column], analysed.frames[column], atol=0.1)

@@ -69,9 +69,10 @@ def with_points(trial, points):
 
 
 def test_three_marker_cluster_gets_table1_with_hd_not_available():
-    tr = analyse_trial(read_trial(PC_REAL),
-                       Settings(cluster="RTH1,RTH2,RTH3", reference="RPV1,RPV2,RPV3",
-                                axis="z", min_group=1))  # fmt: skip
+    tr = analyse_trial(
+        read_trial(PC_REAL),
+        Settings(cluster="RTH1,RTH2,RTH3", reference="RPV1,RPV2,RPV3", axis="z", min_group=1),
+    )
     report = report_of(tr)
     assert report.kind is ReportKind.ERRORS
     assert list(report.unavailable) == ["HD"] and "at least 4" in report.unavailable["HD"]
@@ -99,9 +100,24 @@ def test_three_marker_cluster_gets_table1_with_hd_not_available():
 
 
 def test_three_marker_cluster_on_the_command_line(tmp_path):
-    result = runner.invoke(app, ["run", str(PC_REAL), "--cluster", "RTH1,RTH2,RTH3",
-                                 "--reference", "RPV1,RPV2,RPV3", "--axis", "z", "--min-group",
-                                 "1", "--out", str(tmp_path), "--no-plots"])  # fmt: skip
+    result = runner.invoke(
+        app,
+        [
+            "run",
+            str(PC_REAL),
+            "--cluster",
+            "RTH1,RTH2,RTH3",
+            "--reference",
+            "RPV1,RPV2,RPV3",
+            "--axis",
+            "z",
+            "--min-group",
+            "1",
+            "--out",
+            str(tmp_path),
+            "--no-plots",
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert "84 of 89 frames compared (HD not available)" in result.output
     assert "| HD | n/a | n/a | n/a |" in result.output
@@ -221,8 +237,10 @@ def test_conditioning_is_measured_frame_by_frame():
 def test_default_reference_that_is_not_rigid_is_refused():
     trial = read_trial(PC_REAL)  # markers 1-4: three foot markers and one on the shank
     assert not Settings().reference_given
-    refused = ("default rigid reference, markers1-4 .RFT1, RFT2, RFT3, RSK1., is not rigid"
-               ".*--reference LABELS.*--reference none")  # fmt: skip
+    refused = (
+        "default rigid reference, markers1-4 .RFT1, RFT2, RFT3, RSK1., is not rigid"
+        ".*--reference LABELS.*--reference none"
+    )
     with pytest.raises(SelectionError, match=refused):
         prepare(trial, Settings(cluster="RTH1,RTH2,RTH3,RSK2"))
     result = runner.invoke(app, ["run", str(PC_REAL), "--cluster", "RTH1,RTH2,RTH3,RSK2"])
@@ -242,19 +260,29 @@ def test_a_named_reference_that_is_not_rigid_is_warned_about():
 
 def test_typing_the_default_reference_on_the_command_line_names_it(tmp_path):
     """--reference markers1-4 typed is the user's choice (a warning); left out, it is refused."""
-    args = ["run", str(PC_REAL), "--cluster", "RTH1,RTH2,RTH3,RSK2", "--no-plots",
-            "--out", str(tmp_path)]  # fmt: skip
+    args = [
+        "run",
+        str(PC_REAL),
+        "--cluster",
+        "RTH1,RTH2,RTH3,RSK2",
+        "--no-plots",
+        "--out",
+        str(tmp_path),
+    ]
     assert runner.invoke(app, args).exit_code == 2
     typed = runner.invoke(app, [*args, "--reference", "markers1-4"])
     assert typed.exit_code == 0, typed.output
     assert "tcpe: warning:" in typed.output and "reference markers are not rigid" in typed.output
 
 
-@pytest.mark.parametrize("path, markers", [
-    (PYCGM, "markers1-4"),  # a head band, 40 frames
-    (STATIC, PELVIS),  # a pelvis standing still
-    (None, "markers1-4"),  # the simulated pendulum's axis and rod markers
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "path, markers",
+    [
+        (PYCGM, "markers1-4"),  # a head band, 40 frames
+        (STATIC, PELVIS),  # a pelvis standing still
+        (None, "markers1-4"),  # the simulated pendulum's axis and rod markers
+    ],
+)
 def test_rigid_references_pass_with_a_margin(path, markers):
     trial = simulate_trial(1, n_cycles=1) if path is None else read_trial(path)
     from tcpe_cli.selection import parse_selection
@@ -272,8 +300,11 @@ def test_collinear_reference_markers_are_not_called_missing():
     points = trial.points.copy()
     points[:, 2] = (points[:, 0] + points[:, 1]) / 2  # ROD1 on the line AX1-AX2
     points[:, 3] = 0.25 * points[:, 0] + 0.75 * points[:, 1]
-    with pytest.raises(SettingsError, match="AX1, AX2, ROD1, ROD2 are collinear in the reference "
-                       "frame 1: they define no rotation"):  # fmt: skip
+    with pytest.raises(
+        SettingsError,
+        match="AX1, AX2, ROD1, ROD2 are collinear in the reference "
+        "frame 1: they define no rotation",
+    ):
         select(with_points(trial, points), Settings())
     points = trial.points.copy()
     points[120:, 2] = (points[120:, 0] + points[120:, 1]) / 2  # collinear only from frame 121
@@ -281,8 +312,10 @@ def test_collinear_reference_markers_are_not_called_missing():
     points[60:90, 2:4] = np.nan  # and fewer than 3 reference markers in 30 frames
     tr = analyse_trial(with_points(trial, points), Settings(reference_given=True))
     note = [w for w in tr.warnings if "had no true angle" in w]
-    expected = ("150 of 240 frames had no true angle (30 with fewer than 3 reference markers "
-                "visible, 120 with the visible reference markers collinear)")  # fmt: skip
+    expected = (
+        "150 of 240 frames had no true angle (30 with fewer than 3 reference markers "
+        "visible, 120 with the visible reference markers collinear)"
+    )
     assert note == [expected]
 
 
@@ -291,8 +324,9 @@ def test_axis_markers_never_seen_together_are_named():
     points = trial.points.copy()
     points[::2, 0] = np.nan
     points[1::2, 1] = np.nan
-    with pytest.raises(SettingsError, match="--axis: AX1 and AX2 are never visible in the same "
-                       "frame") as raised:  # fmt: skip
+    with pytest.raises(
+        SettingsError, match="--axis: AX1 and AX2 are never visible in the same frame"
+    ) as raised:
         select(with_points(trial, points), Settings())
     assert "--ref-frame" not in str(raised.value)
     points = trial.points.copy()
@@ -315,8 +349,9 @@ def test_reference_none_is_not_advised_when_given():
 
 
 def test_three_marker_refusal_suggests_min_group_1():
-    with pytest.raises(SettingsError, match="fewer than --min-group 3: no group can be formed; "
-                       "use --min-group 1"):  # fmt: skip
+    with pytest.raises(
+        SettingsError, match="fewer than --min-group 3: no group can be formed; use --min-group 1"
+    ):
         select(pendulum(), Settings(cluster="S1,S2,S3"))
     with pytest.raises(SettingsError, match="use --min-group 4 or less"):
         select(pendulum(), Settings(cluster="S1,S2,S3,S4", min_group=5))
@@ -342,8 +377,9 @@ def test_tcpe_names_split_back_into_their_labels():
     assert '"A-B"-"B-C"-C' in names and 'A-C-"D"""' in names
     from tcpe_cli.engine.tcpe import triangle_indices
 
-    assert [split_tcpe_name(n) for n in names] == [[labels[k] for k in tri]
-                                                    for tri in triangle_indices(5)]  # fmt: skip
+    assert [split_tcpe_name(n) for n in names] == [
+        [labels[k] for k in tri] for tri in triangle_indices(5)
+    ]
     assert tcpe_name(["SOFT1", "SOFT2", "SOFT3"]) == "SOFT1-SOFT2-SOFT3"  # as before
     with pytest.raises(ValueError, match="unbalanced"):
         split_tcpe_name('"A-B')
@@ -355,9 +391,22 @@ def test_tcpe_column_of_the_per_tcpe_table_holds_the_quoted_names(tmp_path):
     from tcpe_cli.io import write_c3d
 
     write_c3d(renamed, tmp_path / "t.c3d")
-    result = runner.invoke(app, ["run", str(tmp_path / "t.c3d"), "--triangles", "--no-plots",
-                                 "--cluster", "L-S1,L-S2,L-S3,L-S4"])  # fmt: skip
+    result = runner.invoke(
+        app,
+        [
+            "run",
+            str(tmp_path / "t.c3d"),
+            "--triangles",
+            "--no-plots",
+            "--cluster",
+            "L-S1,L-S2,L-S3,L-S4",
+        ],
+    )
     assert result.exit_code == 0, result.output
     column = pq.read_table(tmp_path / "t.tcpe-triangles.parquet").column("tcpe").to_pylist()
-    assert column[:4] == ['"L-S1"-"L-S2"-"L-S3"', '"L-S1"-"L-S2"-"L-S4"',
-                          '"L-S1"-"L-S3"-"L-S4"', '"L-S2"-"L-S3"-"L-S4"']  # fmt: skip
+    assert column[:4] == [
+        '"L-S1"-"L-S2"-"L-S3"',
+        '"L-S1"-"L-S2"-"L-S4"',
+        '"L-S1"-"L-S3"-"L-S4"',
+        '"L-S2"-"L-S3"-"L-S4"',
+    ]

@@ -83,14 +83,18 @@ def two_segments():
     the landmarks, in which the knee flexes 0 to 70 degrees with some ab/adduction and axial
     rotation about a fixed knee centre while the thigh swings and travels."""
     rng = np.random.default_rng(12)
-    thigh = np.array([[30, 60, 560], [70, 55, 520], [40, 75, 470], [80, 65, 430],
-                      [50, 85, 400.0]])  # fmt: skip
+    thigh = np.array([[30, 60, 560], [70, 55, 520], [40, 75, 470], [80, 65, 430], [50, 85, 400.0]])
     pins = np.array([[0, 40, 600], [20, 90, 540], [-10, 60, 480], [15, 30, 450.0]])
-    shank = np.array([[40, 70, 330], [75, 60, 290], [45, 80, 240], [85, 70, 200],
-                      [55, 90, 160.0]])  # fmt: skip
+    shank = np.array([[40, 70, 330], [75, 60, 290], [45, 80, 240], [85, 70, 200], [55, 90, 160.0]])
     knee, ankle = np.array([50.0, 100, 380]), np.array([60.0, 90, 80])
-    static_labels = ([f"Ann:{m}" for m in THIGH + SHANK] + ["Ann:TP1", "Ann:TP2", "Ann:TP3",
-                     "Ann:TP4", "Ann:LKNE", "Ann:LANK"])  # fmt: skip
+    static_labels = [f"Ann:{m}" for m in THIGH + SHANK] + [
+        "Ann:TP1",
+        "Ann:TP2",
+        "Ann:TP3",
+        "Ann:TP4",
+        "Ann:LKNE",
+        "Ann:LANK",
+    ]
     body = np.concatenate([thigh, shank, pins, knee[None], ankle[None]])
     # 6 frames averaging to the body exactly (+e, -e pairs), and one with a gap, 50 mm off
     e = rng.normal(size=(3, len(body), 3)) * 0.5
@@ -112,10 +116,19 @@ def two_segments():
     labels = THIGH + SHANK + ["TP1", "TP2", "TP3", "TP4"]
     motion = Trial(labels, np.concatenate([x_thigh, x_shank, x_pins], 1), 100.0, first_frame=1)
     return {
-        "static": static, "motion": motion, "R_p": R_p, "t_p": t_p, "R_d": R_d, "t_d": t_d,
-        "joint_deg": joint_deg, "knee": knee, "ankle": ankle, "thigh": thigh, "shank": shank,
+        "static": static,
+        "motion": motion,
+        "R_p": R_p,
+        "t_p": t_p,
+        "R_d": R_d,
+        "t_d": t_d,
+        "joint_deg": joint_deg,
+        "knee": knee,
+        "ankle": ankle,
+        "thigh": thigh,
+        "shank": shank,
         "pins": pins,
-    }  # fmt: skip
+    }
 
 
 def test_exact_rigid_motion_recovers_poses_landmarks_markers_and_joint_angles(two_segments):
@@ -127,16 +140,23 @@ def test_exact_rigid_motion_recovers_poses_landmarks_markers_and_joint_angles(tw
     # the frame with LT02 missing (everything 50 mm off) is left out of the shank's mean only
     assert static_frames(static, SHANK + ["LKNE", "LANK"]).tolist() == [20, 21, 22, 23, 24, 25]
     assert static_frames(static, THIGH + ["LKNE"]).tolist() == list(range(20, 27))
-    np.testing.assert_allclose(ref_s, np.concatenate([s["shank"], [s["knee"], s["ankle"]]]),
-                               atol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(
+        ref_s, np.concatenate([s["shank"], [s["knee"], s["ankle"]]]), atol=1e-12
+    )
     x_t, x_s = motion.points[:, :5], motion.points[:, 5:10]
     # the thigh's mean includes the 50 mm frame (LT02 is not a thigh marker): its reference is
     # the body moved by 50/7 mm, and its poses must absorb that shift exactly
     offset = 50.0 / 7
-    np.testing.assert_allclose(ref_t, np.concatenate([s["thigh"], [s["knee"]]]) + offset,
-                               atol=1e-12)  # fmt: skip
-    thigh = analyse_cluster(x_t, ref_t[:5], [0, 0, 1], true_points=motion.points[:, 10:],
-                            true_reference=ref_pins - offset)  # fmt: skip
+    np.testing.assert_allclose(
+        ref_t, np.concatenate([s["thigh"], [s["knee"]]]) + offset, atol=1e-12
+    )
+    thigh = analyse_cluster(
+        x_t,
+        ref_t[:5],
+        [0, 0, 1],
+        true_points=motion.points[:, 10:],
+        true_reference=ref_pins - offset,
+    )
     shank = analyse_cluster(x_s, ref_s[:5], [0, 0, 1])
     t_thigh, t_shank = thigh.translations, shank.translations
     assert list(t_thigh) == ["true", *TCPE_METHODS, "HD", "RB"]
@@ -150,8 +170,9 @@ def test_exact_rigid_motion_recovers_poses_landmarks_markers_and_joint_angles(tw
         np.testing.assert_allclose(t_shank[m], s["t_d"], atol=1e-9, err_msg=m)
         # landmarks (not in the motion trial) and markers, from the shank's pose
         knee_ankle = reconstruct(q, t_shank[m], ref_s[5:])
-        np.testing.assert_allclose(knee_ankle, rigid(s["R_d"], s["t_d"],
-                                   np.stack([s["knee"], s["ankle"]])), atol=1e-9)  # fmt: skip
+        np.testing.assert_allclose(
+            knee_ankle, rigid(s["R_d"], s["t_d"], np.stack([s["knee"], s["ankle"]])), atol=1e-9
+        )
         d = artefact_distance(x_s, reconstruct(q, t_shank[m], ref_s[:5]))
         assert np.isnan(d[9, 0]) and np.nanmax(d) < 1e-9
         # the knee landmark from the thigh is the same point as from the shank
@@ -205,8 +226,12 @@ def test_engine_translations_rest_on_each_estimates_markers():
     Y = rng.normal(size=(4, 3)) * 80
     y = Y + rng.normal(size=(30, 4, 3)) * 0.1
     result = analyse_cluster(x, X, [0, 0, 1], keep_tcpes=True, true_points=y, true_reference=Y)
-    members = {"all": result.valid, "combined": result.in_combined, "E": result.in_E,
-               "dphi": result.in_dphi}  # fmt: skip
+    members = {
+        "all": result.valid,
+        "combined": result.in_combined,
+        "E": result.in_E,
+        "dphi": result.in_dphi,
+    }
     left_out = 0
     for group, inside in members.items():
         used = np.zeros((30, 6), dtype=bool)
@@ -217,10 +242,12 @@ def test_engine_translations_rest_on_each_estimates_markers():
         np.testing.assert_array_equal(result.translations[group], expected, err_msg=group)
     assert left_out > 0 and np.isfinite(result.translations["combined"]).all()
     for m in ("HD", "RB"):
-        np.testing.assert_array_equal(result.translations[m],
-                                      translation(x, X, result.quaternions[m]))  # fmt: skip
-    np.testing.assert_array_equal(result.translations["true"],
-                                  translation(y, Y, result.quaternions["true"]))  # fmt: skip
+        np.testing.assert_array_equal(
+            result.translations[m], translation(x, X, result.quaternions[m])
+        )
+    np.testing.assert_array_equal(
+        result.translations["true"], translation(y, Y, result.quaternions["true"])
+    )
 
 
 # --------------------------------------------------------------------------- joints
@@ -230,8 +257,15 @@ def test_engine_translations_rest_on_each_estimates_markers():
 def test_known_relative_rotation_gives_its_cardan_angles(sequence):
     """R_joint = R_proximal^T R_distal, its intrinsic angles built by hand as
     R_a(angle_1) R_b(angle_2) R_c(angle_3); the proximal segment turned arbitrarily."""
-    expected = np.array([[35.0, -12.0, 8.0], [-60.0, 25.0, -110.0], [0.0, 0.0, 0.0],
-                         [170.0, -82.0, 45.0], [np.nan] * 3])  # fmt: skip
+    expected = np.array(
+        [
+            [35.0, -12.0, 8.0],
+            [-60.0, 25.0, -110.0],
+            [0.0, 0.0, 0.0],
+            [170.0, -82.0, 45.0],
+            [np.nan] * 3,
+        ]
+    )
     R_joint = intrinsic(sequence, np.nan_to_num(expected))
     R_prox = intrinsic("ZYX", [[40, 20, -30], [-100, 60, 10], [5, 5, 5], [0, 0, 0], [1, 2, 3]])
     q_p, q_d = quat_from_matrix(R_prox), quat_from_matrix(R_prox @ R_joint)
@@ -242,16 +276,19 @@ def test_known_relative_rotation_gives_its_cardan_angles(sequence):
     np.testing.assert_allclose(angles, expected, atol=1e-9)
     assert near_lock.tolist() == [False, False, False, True, False]  # -82: within 10 of -90
     # R_distal R_proximal^T, the relative rotation in lab axes, is another one: other angles
-    wrong, _ = cardan_angles(quat_from_matrix(R_prox @ R_joint @ R_prox.transpose(0, 2, 1)),
-                             sequence)  # fmt: skip
+    wrong, _ = cardan_angles(
+        quat_from_matrix(R_prox @ R_joint @ R_prox.transpose(0, 2, 1)), sequence
+    )
     assert not np.allclose(wrong[:2], expected[:2], atol=1)
 
 
 def test_gimbal_lock_is_flagged_not_warned():
     """At a middle angle of 90 degrees (Cardan) or 0 (Euler), scipy's warning is not passed on
     (warnings are errors in this suite): the angles still give the rotation, and are flagged."""
-    for sequence, angles in (("YXZ", [[30.0, 90.0, 0.0], [10.0, -89.99, 20.0]]),
-                             ("YXY", [[30.0, 0.0, 0.0], [40.0, 179.99, 10.0]])):  # fmt: skip
+    for sequence, angles in (
+        ("YXZ", [[30.0, 90.0, 0.0], [10.0, -89.99, 20.0]]),
+        ("YXY", [[30.0, 0.0, 0.0], [40.0, 179.99, 10.0]]),
+    ):
         R = intrinsic(sequence, angles)
         got, near_lock = cardan_angles(quat_from_matrix(R), sequence)
         assert near_lock.all()
@@ -276,8 +313,9 @@ def test_pose_errors_against_the_truth():
     np.testing.assert_allclose(errors.distance, 5.0, atol=1e-12)
     p = np.array([100.0, -50.0, 300.0])
     at_p = pose_errors(wxyz(R), t, wxyz(R_true), t_true, point=p)
-    np.testing.assert_allclose(at_p.distance, np.linalg.norm(
-        R.apply(p) + t - R_true.apply(p) - t_true, axis=-1), atol=1e-9)  # fmt: skip
+    np.testing.assert_allclose(
+        at_p.distance, np.linalg.norm(R.apply(p) + t - R_true.apply(p) - t_true, axis=-1), atol=1e-9
+    )
     assert np.isnan(geodesic_angle(np.full(4, np.nan), np.array([1.0, 0, 0, 0])))
 
 
@@ -295,14 +333,23 @@ def test_static_reference_matching_frames_and_errors():
     points[1, 0] = np.nan  # A missing in file frame 11
     points[0, 1] = np.nan  # B missing in file frame 10
     points[:, 2] = np.nan  # C never seen
-    static = Trial(("S:A", "S:B", "S:C"), points, 100.0, first_frame=10,
-                   other_points={"angles": ("S:LKneeAngles",)})  # fmt: skip
-    np.testing.assert_array_equal(static_reference(static, ["A", "S:B"]),
-                                  points[[2, 3, 4]][:, :2].mean(0))  # fmt: skip
-    np.testing.assert_array_equal(static_reference(static, ["B"], frames=slice(11, 12)),
-                                  points[1:3, 1].mean(0)[None])  # fmt: skip
-    np.testing.assert_array_equal(static_reference(static, ["B"], frames=parse_frame_range("13:")),
-                                  points[3:, 1].mean(0)[None])  # fmt: skip
+    static = Trial(
+        ("S:A", "S:B", "S:C"),
+        points,
+        100.0,
+        first_frame=10,
+        other_points={"angles": ("S:LKneeAngles",)},
+    )
+    np.testing.assert_array_equal(
+        static_reference(static, ["A", "S:B"]), points[[2, 3, 4]][:, :2].mean(0)
+    )
+    np.testing.assert_array_equal(
+        static_reference(static, ["B"], frames=slice(11, 12)), points[1:3, 1].mean(0)[None]
+    )
+    np.testing.assert_array_equal(
+        static_reference(static, ["B"], frames=parse_frame_range("13:")),
+        points[3:, 1].mean(0)[None],
+    )
     with pytest.raises(SelectionError, match="no marker 'D'"):
         static_reference(static, ["A", "D"])
     with pytest.raises(SelectionError, match="is an angle, not a marker"):
@@ -332,8 +379,9 @@ def test_static_of_the_trials_own_frame_k_is_its_ref_frame_k(lhip):
     k = lhip.first_frame + 37
     reference = static_reference(lhip, THIGH, frames=slice(k, k))
     np.testing.assert_array_equal(reference, lhip.points[37, [lhip.labels.index(m) for m in THIGH]])
-    analysis = prepare(lhip, Settings(reference=None, axis="z", cluster=",".join(THIGH),
-                                      ref_frame=k))  # fmt: skip
+    analysis = prepare(
+        lhip, Settings(reference=None, axis="z", cluster=",".join(THIGH), ref_frame=k)
+    )
     by_frame = analysis.run().result
     x = lhip.points[:, analysis.selection.cluster]
     by_static = analyse_cluster(x, reference, [0, 0, 1], keep_tcpes=False)
@@ -375,8 +423,10 @@ def test_real_rigid_box_landmarks_reconstructed_within_its_noise():
     ):
         est = analyse_cluster(x[:, :6], ref[:6], [0, 0, 1])
         t = est.translations
-        results[name] = {m: artefact_distance(x[:, 6:], reconstruct(q, t[m], ref[6:]))
-                         for m, q in est.quaternions.items()}  # fmt: skip
+        results[name] = {
+            m: artefact_distance(x[:, 6:], reconstruct(q, t[m], ref[6:]))
+            for m, q in est.quaternions.items()
+        }
     for m, d in results["still"].items():
         rms, largest = rms_and_max(d)
         assert rms.max() < 2 * noise and largest.max() < rigidity, (m, rms, largest)
@@ -402,7 +452,8 @@ def test_real_static_and_motion_pair_knee(lhip):
             measured[:, :1], reconstruct(thigh.quaternions[m], t_t[m], ref_t[5:])
         )[:, 0]
         knee_s, ankle_s = artefact_distance(
-            measured, reconstruct(shank.quaternions[m], t_s[m], ref_s[5:])).T  # fmt: skip
+            measured, reconstruct(shank.quaternions[m], t_s[m], ref_s[5:])
+        ).T
         # a lateral knee marker moves over the epicondyle: about 1 cm, never many
         assert 3 < rms_and_max(knee_t)[0] < 20 and knee_t.max() < 35, m
         assert 3 < rms_and_max(knee_s)[0] < 20 and knee_s.max() < 35, m
@@ -410,8 +461,9 @@ def test_real_static_and_motion_pair_knee(lhip):
         for x, est, ref, t in ((x_t, thigh, ref_t, t_t), (x_s, shank, ref_s, t_s)):
             markers = artefact_distance(x, reconstruct(est.quaternions[m], t[m], ref[:5]))
             assert rms_and_max(markers)[0].max() < 12, m
-        angles, near_lock = cardan_angles(joint_rotation(thigh.quaternions[m],
-                                                         shank.quaternions[m]))  # fmt: skip
+        angles, near_lock = cardan_angles(
+            joint_rotation(thigh.quaternions[m], shank.quaternions[m])
+        )
         flexion, adduction, rotation = angles.T
         assert not near_lock.any() and np.isfinite(angles).all()
         # the hip's functional movement bends the knee between about 5 and 30 degrees

@@ -76,8 +76,9 @@ def test_any_text_is_parsed_or_refused_with_a_selection_error(text):
 
 
 @settings(max_examples=100, deadline=None)
-@given(st.lists(st.integers(0, len(LABELS) - 1), min_size=1, max_size=7, unique=True),
-       st.booleans())
+@given(
+    st.lists(st.integers(0, len(LABELS) - 1), min_size=1, max_size=7, unique=True), st.booleans()
+)
 def test_selections_round_trip(indices, by_number):
     text = ",".join(f"markers{i + 1}" if by_number else LABELS[i] for i in indices)
     assert parse_selection(text, LABELS) == indices

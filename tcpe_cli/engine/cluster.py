@@ -42,9 +42,17 @@ GROUPS = ("all", "combined", "E", "dphi")
 
 #: The per-TCPE arrays of a ClusterResult, (n_frames, n_tcpes) each.
 PER_TCPE_FIELDS = (
-    "valid", "E_norm", "phi", "dphi_norm", "N_E", "N_dphi", "N_combined",
-    "in_E", "in_dphi", "in_combined",
-)  # fmt: skip
+    "valid",
+    "E_norm",
+    "phi",
+    "dphi_norm",
+    "N_E",
+    "N_dphi",
+    "N_combined",
+    "in_E",
+    "in_dphi",
+    "in_combined",
+)
 
 
 @dataclass(frozen=True)
@@ -202,15 +210,15 @@ class ClusterResult:
         for chunk in chunks:
             if merged is None:
                 start = stop = chunk.start
-                merged = {"start": start, "stop": start + n_frames,
-                          "triangles": chunk.triangles}  # fmt: skip
+                merged = {"start": start, "stop": start + n_frames, "triangles": chunk.triangles}
                 for f in fields(cls):
                     value = getattr(chunk, f.name)
                     if f.name in merged or f.name == "counts" or value is None:
                         continue
                     if isinstance(value, dict):
-                        merged[f.name] = {k: np.empty((n_frames, *v.shape[1:]), v.dtype)
-                                          for k, v in value.items()}  # fmt: skip
+                        merged[f.name] = {
+                            k: np.empty((n_frames, *v.shape[1:]), v.dtype) for k, v in value.items()
+                        }
                     else:
                         merged[f.name] = np.empty((n_frames, *value.shape[1:]), value.dtype)
             if chunk.start != stop:
@@ -295,9 +303,16 @@ def iter_chunks(
         stop = min(start + step, n_frames)
         true_chunk = None if true_points is None else true_points[start:stop]
         return _analyse_chunk(
-            points[start:stop], reference, axis, triangles, true_chunk, true_reference,
-            settings, keep_tcpes, start,
-        )  # fmt: skip
+            points[start:stop],
+            reference,
+            axis,
+            triangles,
+            true_chunk,
+            true_reference,
+            settings,
+            keep_tcpes,
+            start,
+        )
 
     starts = range(0, n_frames, step)
     threads = min(settings.threads or available_cores(), available_cores(), len(starts))
@@ -433,9 +448,14 @@ def analyse_cluster(
         raise ValueError("points hold no frame")
     n_frames = points.shape[0] if points.ndim else 0  # iter_chunks refuses other shapes
     chunks = iter_chunks(
-        points, reference, axis, true_points=true_points, true_reference=true_reference,
-        settings=settings, keep_tcpes=keep_tcpes,
-    )  # fmt: skip
+        points,
+        reference,
+        axis,
+        true_points=true_points,
+        true_reference=true_reference,
+        settings=settings,
+        keep_tcpes=keep_tcpes,
+    )
     return ClusterResult.gather(chunks, n_frames)
 
 
@@ -469,9 +489,11 @@ def _analyse_chunk(
     q_members = np.where(take_part[:, frames], q[:, :, frames], 0.0)[:, :, None]
     q_members = np.broadcast_to(q_members, (4,) + members.shape)
     q_avg, ok = karcher_mean_cf(
-        q_members.reshape(4, len(triangles), -1), weights.reshape(len(triangles), -1),
-        tol=settings.tol, max_iter=settings.max_iter,
-    )  # fmt: skip
+        q_members.reshape(4, len(triangles), -1),
+        weights.reshape(len(triangles), -1),
+        tol=settings.tol,
+        max_iter=settings.max_iter,
+    )
     converged = np.ones(n, dtype=bool)
     converged[frames] = ok.reshape(len(GROUPS), -1).all(0)
     quaternions: dict[str, np.ndarray] = {}

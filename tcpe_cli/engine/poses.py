@@ -22,6 +22,7 @@ __all__ = ["group_vertices", "translation", "translations"]
 def _visible(points: np.ndarray, reference: np.ndarray) -> np.ndarray:
     """(n_frames, n_markers) bool: finite in the frame and in the reference (a sum of the
     three coordinates is finite where all three are: a tenth of the time of ``.all(-1)``)."""
+
     def finite(p: np.ndarray) -> np.ndarray:
         return np.isfinite(p[..., 0] + p[..., 1] + p[..., 2])
 
@@ -102,8 +103,12 @@ def translation(
     return translations(points, reference, {"": q}, {"": used})[""]
 
 
-def translations(points: np.ndarray, reference: np.ndarray, quaternions: dict[str, np.ndarray],
-                 used: dict[str, np.ndarray | None]) -> dict[str, np.ndarray]:  # fmt: skip
+def translations(
+    points: np.ndarray,
+    reference: np.ndarray,
+    quaternions: dict[str, np.ndarray],
+    used: dict[str, np.ndarray | None],
+) -> dict[str, np.ndarray]:
     """:func:`translation` of several rotations of one cluster at once: the points with their
     gaps zeroed are made once for all, and where two estimates count the same markers (the
     fits') their centroids once.

@@ -68,11 +68,13 @@ def matrix_from_quat_cf(q: np.ndarray) -> np.ndarray:
     xx, yy, zz = x * x, y * y, z * z
     xy, xz, yz = x * y, x * z, y * z
     wx, wy, wz = w * x, w * y, w * z
-    return np.stack([
-        np.stack([1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)]),
-        np.stack([2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)]),
-        np.stack([2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)]),
-    ])  # fmt: skip
+    return np.stack(
+        [
+            np.stack([1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)]),
+            np.stack([2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)]),
+            np.stack([2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)]),
+        ]
+    )
 
 
 def matrix_from_quat(q: np.ndarray) -> np.ndarray:
@@ -166,12 +168,14 @@ def quat_multiply_cf(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Hamilton product p q, component first: (4, ...), (4, ...) -> (4, ...); R(p q) = R(p) R(q)."""
     pw, px, py, pz = p
     qw, qx, qy, qz = q
-    return np.stack([
-        pw * qw - px * qx - py * qy - pz * qz,
-        pw * qx + px * qw + py * qz - pz * qy,
-        pw * qy - px * qz + py * qw + pz * qx,
-        pw * qz + px * qy - py * qx + pz * qw,
-    ])  # fmt: skip
+    return np.stack(
+        [
+            pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+        ]
+    )
 
 
 def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -232,12 +236,14 @@ def _horn_matrix_cf(m: np.ndarray) -> np.ndarray:
     """
     k01, k02, k03 = m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]
     k12, k13, k23 = m[0, 1] + m[1, 0], m[0, 2] + m[2, 0], m[1, 2] + m[2, 1]
-    return np.stack([
-        np.stack([m[0, 0] + m[1, 1] + m[2, 2], k01, k02, k03]),
-        np.stack([k01, m[0, 0] - m[1, 1] - m[2, 2], k12, k13]),
-        np.stack([k02, k12, -m[0, 0] + m[1, 1] - m[2, 2], k23]),
-        np.stack([k03, k13, k23, -m[0, 0] - m[1, 1] + m[2, 2]]),
-    ])  # fmt: skip
+    return np.stack(
+        [
+            np.stack([m[0, 0] + m[1, 1] + m[2, 2], k01, k02, k03]),
+            np.stack([k01, m[0, 0] - m[1, 1] - m[2, 2], k12, k13]),
+            np.stack([k02, k12, -m[0, 0] + m[1, 1] - m[2, 2], k23]),
+            np.stack([k03, k13, k23, -m[0, 0] - m[1, 1] + m[2, 2]]),
+        ]
+    )
 
 
 def det3_cf(m: np.ndarray) -> np.ndarray:
@@ -272,10 +278,13 @@ def psd_eigvals3_cf(B: np.ndarray) -> np.ndarray:
         r = np.clip(det3_cf((B - q * eye) / p) / 2, -1.0, 1.0)
     l1 = q + 2 * p * np.cos(np.arccos(np.where(p > 0, r, 1.0)) / 3)
     m2 = (
-        B[0, 0] * B[1, 1] - B[0, 1] * B[1, 0]
-        + B[0, 0] * B[2, 2] - B[0, 2] * B[2, 0]
-        + B[1, 1] * B[2, 2] - B[1, 2] * B[2, 1]
-    )  # fmt: skip
+        B[0, 0] * B[1, 1]
+        - B[0, 1] * B[1, 0]
+        + B[0, 0] * B[2, 2]
+        - B[0, 2] * B[2, 0]
+        + B[1, 1] * B[2, 2]
+        - B[1, 2] * B[2, 1]
+    )
     with np.errstate(divide="ignore", invalid="ignore"):
         prod = np.maximum(det3_cf(B), 0.0) / l1  # l2 l3
         total = np.maximum(m2 - prod, 0.0) / l1  # l2 + l3
@@ -668,9 +677,11 @@ def karcher_mean_quat(
     q = np.where(mask[..., None], q, [1.0, 0.0, 0.0, 0.0])  # non-members take no part, NaN or not
     weights = mask / np.maximum(mask.sum(-1), 1)[:, None]
     q_avg, converged = karcher_mean_cf(
-        np.ascontiguousarray(q.transpose(2, 1, 0)), np.ascontiguousarray(weights.T),
-        tol=tol, max_iter=max_iter,
-    )  # fmt: skip
+        np.ascontiguousarray(q.transpose(2, 1, 0)),
+        np.ascontiguousarray(weights.T),
+        tol=tol,
+        max_iter=max_iter,
+    )
     return q_avg.T.reshape(batch + (4,)), converged.reshape(batch)
 
 

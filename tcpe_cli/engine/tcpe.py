@@ -154,9 +154,14 @@ def _plane_frames(v0: np.ndarray, v1: np.ndarray, v2: np.ndarray, tol: float = D
         e1 = d1 / l1
         e3 = n / area2
         return {
-            "e1": e1, "e2": _cross(e3, e1), "e3": e3, "l1": l1, "c2": _dot(d2, e1),
-            "h2": area2 / l1, "valid": valid,
-        }  # fmt: skip
+            "e1": e1,
+            "e2": _cross(e3, e1),
+            "e3": e3,
+            "l1": l1,
+            "c2": _dot(d2, e1),
+            "h2": area2 / l1,
+            "valid": valid,
+        }
 
 
 def is_degenerate(x_tri: np.ndarray, tol: float = DEGENERATE_TOL) -> np.ndarray:
@@ -314,6 +319,8 @@ def tcpe_kinematics(x_tri: np.ndarray, X_tri: np.ndarray) -> dict[str, np.ndarra
     V = np.moveaxis(np.asarray(X_tri, dtype=np.float64), (-2, -1), (0, 1))
     kin = _kinematics([v[k] for k in range(3)], [V[k] for k in range(3)])
     return {
-        "R": _last(kin["R"], 2), "q": _last(kin["q"], 1), "E_norm": kin["E_norm"],
+        "R": _last(kin["R"], 2),
+        "q": _last(kin["q"], 1),
+        "E_norm": kin["E_norm"],
         "valid": kin["valid"],
-    }  # fmt: skip
+    }

@@ -40,8 +40,15 @@ ARRAYS = ("points", "residuals", "labels", "units", "rate", "kinds")
 ERROR = "error.txt"
 #: The POINT parameters that list the labels of points of one kind (C3D User Guide, POINT group;
 #: Vicon Nexus, pyCGM2 and btk write them).
-KIND_PARAMETERS = ("ANGLES", "FORCES", "MOMENTS", "POWERS", "SCALARS", "REACTIONS",
-                   "MODELED_MARKERS")  # fmt: skip
+KIND_PARAMETERS = (
+    "ANGLES",
+    "FORCES",
+    "MOMENTS",
+    "POWERS",
+    "SCALARS",
+    "REACTIONS",
+    "MODELED_MARKERS",
+)
 
 
 def limit_memory(limit: int) -> None:
@@ -73,8 +80,13 @@ def parse(path: str, out: str) -> int:
             k += 1
         units = point["UNITS"]["value"] if "UNITS" in point else []
         rate = point["RATE"]["value"] if "RATE" in point else []
-        kinds = [(name, str(label)) for name in KIND_PARAMETERS if name in point
-                 for label in point[name]["value"] if isinstance(label, str)]  # fmt: skip
+        kinds = [
+            (name, str(label))
+            for name in KIND_PARAMETERS
+            if name in point
+            for label in point[name]["value"]
+            if isinstance(label, str)
+        ]
         points = c3d["data"]["points"][:3]
         residuals = c3d["data"]["meta_points"]["residuals"][0]
     except MemoryError:

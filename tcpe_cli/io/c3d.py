@@ -168,8 +168,14 @@ class C3DReading:
         result_bytes = 16 * layout.n_frames * layout.n_points  # float32 x, y, z and residual
         with contextlib.ExitStack() as stack:  # undone here if the child does not start
             self._out = stack.enter_context(_child_folder(result_bytes))
-            command = [sys.executable, "-P", os.fspath(_WORKER_SCRIPT), os.fspath(path),
-                       os.fspath(self._out), str(self._limit)]  # fmt: skip
+            command = [
+                sys.executable,
+                "-P",
+                os.fspath(_WORKER_SCRIPT),
+                os.fspath(path),
+                os.fspath(self._out),
+                str(self._limit),
+            ]
             try:
                 self._child = stack.enter_context(_started_child(command))
             except OSError as exc:
@@ -370,8 +376,9 @@ def _trial_from_raw(raw: dict[str, np.ndarray], layout: C3DLayout, path: Path) -
     if not markers:
         found = ", ".join(f"{kinds.count(k)} {k} (POINT:{k.upper()})" for k in dict.fromkeys(kinds))
         raise InputFileError(f"expected markers, found none: the file's points are {found}", path)
-    other_points = {kind: tuple(label for label, k in zip(labels, kinds) if k == kind)
-                    for kind in POINT_KINDS}  # fmt: skip
+    other_points = {
+        kind: tuple(label for label, k in zip(labels, kinds) if k == kind) for kind in POINT_KINDS
+    }
     modelled = frozenset(label for label, k in zip(labels, kinds) if k == _MODELLED)
     if len(markers) < len(labels):  # the Trial keeps the markers' points only
         points = points[:, markers]

@@ -236,8 +236,10 @@ class _TrajectoriesParser:
                 "(angles, forces, moments, powers)",
                 start + 2,
             )
-        other_points = {kind: tuple(label for label, k in zip(labels, kinds) if k == kind)
-                        for kind in POINT_KINDS}  # fmt: skip
+        other_points = {
+            kind: tuple(label for label, k in zip(labels, kinds) if k == kind)
+            for kind in POINT_KINDS
+        }
         if len(markers) < n_markers:  # the Trial keeps the markers' points only
             points = points[:, markers]
             labels = [labels[k] for k in markers]

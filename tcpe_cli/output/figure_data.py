@@ -141,9 +141,15 @@ class FigureSummary:
     (True, True)
     """
 
-    def __init__(self, times: np.ndarray, n_tcpes: int, *,
-                 half_width: float = WINDOW_HALF_WIDTH, max_points: int = MAX_LINE_POINTS,
-                 max_lines: int = MAX_TCPE_LINES) -> None:  # fmt: skip
+    def __init__(
+        self,
+        times: np.ndarray,
+        n_tcpes: int,
+        *,
+        half_width: float = WINDOW_HALF_WIDTH,
+        max_points: int = MAX_LINE_POINTS,
+        max_lines: int = MAX_TCPE_LINES,
+    ) -> None:
         if max_points < 2 or max_lines < 1:
             raise ValueError(
                 f"max_points must be at least 2 and max_lines at least 1, got {max_points} "
@@ -197,15 +203,20 @@ class FigureSummary:
         phi = chunk.phi
         rows = phi[:, self.drawn]
         if self._band:
-            rows = np.column_stack([rows, np.fmin.reduce(phi, axis=1),
-                                    np.fmax.reduce(phi, axis=1)])  # fmt: skip
+            rows = np.column_stack([rows, np.fmin.reduce(phi, axis=1), np.fmax.reduce(phi, axis=1)])
         self._lines.add(c0, rows)
         middle = np.full(c1 - c0, np.nan)
         if c0 <= self.n_frames // 2 < c1:
             middle[self.n_frames // 2 - c0] = 1.0
         for window, measure in zip(self._windows, (chunk.E_HD, chunk.E_max["all"], middle)):
-            window.update(c0, rows, np.asarray(measure, dtype=np.float64), self._history,
-                          self.times, self.half_width)  # fmt: skip
+            window.update(
+                c0,
+                rows,
+                np.asarray(measure, dtype=np.float64),
+                self._history,
+                self.times,
+                self.half_width,
+            )
         if self._lookback:
             self._history = np.concatenate([self._history, rows])[-self._lookback :]
 
@@ -221,8 +232,9 @@ class FigureSummary:
         # deformed_window: the first measure defined (finite) somewhere, else the middle frame
         window = next((w for w in self._windows[:2] if w.finite), self._windows[2])
         start, stop, peak = window.start, window.stop, window.peak
-        window_lines = thin_lines(self.times[start:stop], window.rows, self._max_points,
-                                  band=self._band)  # fmt: skip
+        window_lines = thin_lines(
+            self.times[start:stop], window.rows, self._max_points, band=self._band
+        )
         return FigureData(
             n_frames=self.n_frames,
             n_tcpes=self.n_tcpes,
@@ -245,8 +257,15 @@ class _Window:
         self.start = self.stop = self.peak = 0
         self.rows = np.empty((0, n_cols))
 
-    def update(self, c0: int, rows: np.ndarray, measure: np.ndarray, history: np.ndarray,
-               times: np.ndarray, half: float) -> None:  # fmt: skip
+    def update(
+        self,
+        c0: int,
+        rows: np.ndarray,
+        measure: np.ndarray,
+        history: np.ndarray,
+        times: np.ndarray,
+        half: float,
+    ) -> None:
         """Take a chunk's rows (from frame c0) and measure; ``history`` holds the rows of the
         frames just before c0, as far back as a window reaches."""
         self._fill(c0, rows)  # the frames after a peak of an earlier chunk
@@ -321,8 +340,9 @@ class _Envelope:
         return AngleLines(times.ravel(), pair.reshape(2 * self.n_bins, n_lines), band)
 
 
-def thin_lines(times: np.ndarray, values: np.ndarray, max_points: int = MAX_LINE_POINTS, *,
-               band: bool = False) -> AngleLines:  # fmt: skip
+def thin_lines(
+    times: np.ndarray, values: np.ndarray, max_points: int = MAX_LINE_POINTS, *, band: bool = False
+) -> AngleLines:
     """Lines through ``values`` with at most ``max_points`` points, drawn as Figure 4a's are.
 
     Parameters
@@ -347,14 +367,19 @@ def thin_lines(times: np.ndarray, values: np.ndarray, max_points: int = MAX_LINE
     ([0.0, 4.0, 5.0, 9.0], [0.0, 5.0, 4.0, 9.0])
     """
     values = np.asarray(values, dtype=np.float64)
-    envelope = _Envelope(np.asarray(times, dtype=np.float64), values.shape[1], max_points,
-                         band=band)  # fmt: skip
+    envelope = _Envelope(
+        np.asarray(times, dtype=np.float64), values.shape[1], max_points, band=band
+    )
     envelope.add(0, values)
     return envelope.lines()
 
 
-def deformed_window(times: np.ndarray, E_HD: np.ndarray, fallback: np.ndarray | None = None,
-                    half_width: float = WINDOW_HALF_WIDTH) -> tuple[int, int, int]:  # fmt: skip
+def deformed_window(
+    times: np.ndarray,
+    E_HD: np.ndarray,
+    fallback: np.ndarray | None = None,
+    half_width: float = WINDOW_HALF_WIDTH,
+) -> tuple[int, int, int]:
     """Figure 4b's frames: ``half_width`` s either side of the frame of largest ||E||_HD.
 
     Parameters

@@ -79,8 +79,14 @@ FIGURE_SIZES: dict[str, tuple[float, float]] = {
 MAX_SELECTION_BARS = 40
 
 # the paper's colours (Figs. 4-6)
-_COLOURS = {"tcpe": "0.65", "all": "tab:green", "combined": "black", "HD": "c", "RB": "m",
-            "true": "red"}  # fmt: skip
+_COLOURS = {
+    "tcpe": "0.65",
+    "all": "tab:green",
+    "combined": "black",
+    "HD": "c",
+    "RB": "m",
+    "true": "red",
+}
 _MAX_LABEL = 40  # characters of a TCPE's name on the selection chart
 # Agg keeps the cells of the largest path it has drawn, some 50 bytes for each pixel that the
 # path's outline crosses: a line of 4000 points swinging across a panel takes about 100 MB, one
@@ -94,8 +100,9 @@ _PANEL_PX = 600
 _TCPE_LINE = "0.755"
 
 
-def write_trial_figures(tr: TrialResult, report: Report, paths: OutputPaths,
-                        data: FigureData | None = None) -> None:  # fmt: skip
+def write_trial_figures(
+    tr: TrialResult, report: Report, paths: OutputPaths, data: FigureData | None = None
+) -> None:
     """Write a trial's four figures and its self-contained HTML report, each atomically.
 
     Parameters
@@ -123,9 +130,13 @@ def write_trial_figures(tr: TrialResult, report: Report, paths: OutputPaths,
     write_text_atomic(paths.report_html, trial_html(report, pngs))
 
 
-def render_trial_figures(tr: TrialResult, name: str | None = None,
-                         data: FigureData | None = None, *, segment: str | None = None
-                         ) -> dict[str, bytes]:  # fmt: skip
+def render_trial_figures(
+    tr: TrialResult,
+    name: str | None = None,
+    data: FigureData | None = None,
+    *,
+    segment: str | None = None,
+) -> dict[str, bytes]:
     """The four figures of a trial as PNG bytes: 'angles', 'strain', 'rotation', 'selection'.
 
     Parameters
@@ -153,9 +164,13 @@ def _png(fig: Figure) -> bytes:
         fig.clear()  # drop the artists now, not at the next garbage collection
 
 
-def write_segment_figures(trs: Sequence[TrialResult], data: Sequence[FigureData],
-                          joints: Sequence[JointResult], report: Report,
-                          paths: OutputPaths) -> None:  # fmt: skip
+def write_segment_figures(
+    trs: Sequence[TrialResult],
+    data: Sequence[FigureData],
+    joints: Sequence[JointResult],
+    report: Report,
+    paths: OutputPaths,
+) -> None:
     """Write the figures of a trial of several segments, each segment's four named
     ``<segment>-<figure>``, the joints' angles (``joints``), and its HTML report, atomically.
 
@@ -166,7 +181,9 @@ def write_segment_figures(trs: Sequence[TrialResult], data: Sequence[FigureData]
         for key, png in render_trial_figures(tr, report.trial, d, segment=segment).items():
             pngs[f"{segment}-{key}"] = png
     if joints:
-        pngs["joints"] = _png(draw_joints(joints, trs[0].trial.times, _title_name(trs[0], report.trial)))
+        pngs["joints"] = _png(
+            draw_joints(joints, trs[0].trial.times, _title_name(trs[0], report.trial))
+        )
     for key, png in pngs.items():
         with atomic_path(paths.figures[key]) as tmp:
             tmp.write_bytes(png)
@@ -214,11 +231,19 @@ def draw_joints(joints: Sequence[JointResult], times: np.ndarray, name: str) -> 
             ax.grid(True, lw=0.4, alpha=0.5)
         near = sum(int(v.sum()) for v in j.near_gimbal_lock.values())
         if near:
-            row[1].text(0.02, 0.02, f"{near} method-frames near gimbal lock", fontsize=8,
-                        transform=row[1].transAxes, color="0.3")  # fmt: skip
+            row[1].text(
+                0.02,
+                0.02,
+                f"{near} method-frames near gimbal lock",
+                fontsize=8,
+                transform=row[1].transAxes,
+                color="0.3",
+            )
     axes[0][0].legend(fontsize=8, loc="best")
-    fig.suptitle(f"{name}: joint angles since the reference posture, by method "
-                 "(R_joint = R_proximal^T R_distal)")  # fmt: skip
+    fig.suptitle(
+        f"{name}: joint angles since the reference posture, by method "
+        "(R_joint = R_proximal^T R_distal)"
+    )
     if len(times) < 3:
         for ax in fig.axes:
             for line in ax.get_lines():
@@ -226,8 +251,14 @@ def draw_joints(joints: Sequence[JointResult], times: np.ndarray, name: str) -> 
     return fig
 
 
-def draw_figure(key: str, tr: TrialResult, name: str | None = None,
-                data: FigureData | None = None, *, segment: str | None = None) -> Figure:  # fmt: skip
+def draw_figure(
+    key: str,
+    tr: TrialResult,
+    name: str | None = None,
+    data: FigureData | None = None,
+    *,
+    segment: str | None = None,
+) -> Figure:
     """One of a trial's figures, drawn on an Agg canvas (not registered with pyplot).
 
     Parameters
@@ -242,8 +273,12 @@ def draw_figure(key: str, tr: TrialResult, name: str | None = None,
     ValueError : an unknown figure, neither ``data`` nor the per-TCPE arrays, or ``data`` of
         another trial.
     """
-    draw = {"angles": _draw_angles, "strain": _draw_strain, "rotation": _draw_rotation,
-            "selection": _draw_selection}  # fmt: skip
+    draw = {
+        "angles": _draw_angles,
+        "strain": _draw_strain,
+        "rotation": _draw_rotation,
+        "selection": _draw_selection,
+    }
     if key not in draw:
         raise ValueError(f"figure must be one of {', '.join(draw)}, got {key!r}")
     if data is None:
@@ -307,8 +342,9 @@ def _plain(text: str) -> str:
 # Figure 4: the angles
 
 
-def _angle_panel(ax, t: np.ndarray, tr: TrialResult, data: FigureData, lines: AngleLines,
-                 sl: slice) -> None:  # fmt: skip
+def _angle_panel(
+    ax, t: np.ndarray, tr: TrialResult, data: FigureData, lines: AngleLines, sl: slice
+) -> None:
     r = tr.result
     phi = lines.phi
     n_drawn, n_tcpes = phi.shape[1], data.n_tcpes
@@ -317,12 +353,26 @@ def _angle_panel(ax, t: np.ndarray, tr: TrialResult, data: FigureData, lines: An
         which = f"{n_tcpes}" if n_drawn == n_tcpes else f"{n_drawn} of {n_tcpes:,}, evenly spread"
         x = np.broadcast_to(np.append(lines.times, np.nan), (n_drawn, phi.shape[0] + 1))
         y = np.concatenate([phi.T, np.full((n_drawn, 1), np.nan)], axis=1)
-        _plot(ax, x.ravel(), y.ravel(), color=_TCPE_LINE, lw=0.5, zorder=1,
-              label=f"single TCPEs ({which})")  # fmt: skip
+        _plot(
+            ax,
+            x.ravel(),
+            y.ravel(),
+            color=_TCPE_LINE,
+            lw=0.5,
+            zorder=1,
+            label=f"single TCPEs ({which})",
+        )
     if lines.band is not None:
-        ax.fill_between(lines.times, lines.band[:, 0], lines.band[:, 1], color=_COLOURS["tcpe"],
-                        alpha=0.3, lw=0, zorder=0.5,
-                        label=f"range of all {n_tcpes:,} TCPEs")  # fmt: skip
+        ax.fill_between(
+            lines.times,
+            lines.band[:, 0],
+            lines.band[:, 1],
+            color=_COLOURS["tcpe"],
+            alpha=0.3,
+            lw=0,
+            zorder=0.5,
+            label=f"range of all {n_tcpes:,} TCPEs",
+        )
     styles = [
         ("all", "group of all TCPEs", "--"),
         ("combined", "combined group (filtered TCPEs)", "--"),
@@ -334,8 +384,16 @@ def _angle_panel(ax, t: np.ndarray, tr: TrialResult, data: FigureData, lines: An
         _plot(ax, x, y, ls, color=_COLOURS[key], lw=1.6, label=label, zorder=3)
     if "true" in r.angles:
         x, (y,) = _per_frame(t[sl], r.angles["true"][sl])
-        _plot(ax, x, y, "-", color=_COLOURS["true"], lw=1.8,
-              label="true (rigid reference markers)", zorder=2)  # fmt: skip
+        _plot(
+            ax,
+            x,
+            y,
+            "-",
+            color=_COLOURS["true"],
+            lw=1.8,
+            label="true (rigid reference markers)",
+            zorder=2,
+        )
     ax.set_xlabel("time [s]")
     ax.set_ylabel("rotation angle about the axis [deg]")
     ax.grid(True, lw=0.4, alpha=0.5)
@@ -347,14 +405,21 @@ def _draw_angles(fig: Figure, tr: TrialResult, data: FigureData, name: str) -> N
     start, stop, peak = data.window
     ax_a, ax_b = fig.subplots(2, 1, height_ratios=[3, 2])
     _angle_panel(ax_a, t, tr, data, data.trial_lines, slice(None))
-    ax_a.set_title(f"{name}: rotation angles (Solav et al. 2014, Fig. 4)\n"
-                   "(a) the whole trial", loc="left")  # fmt: skip
+    ax_a.set_title(
+        f"{name}: rotation angles (Solav et al. 2014, Fig. 4)\n(a) the whole trial", loc="left"
+    )
     if stop > start:
-        ax_a.axvspan(t[start], t[stop - 1], color="gold", alpha=0.2, lw=0,
-                     label="window of panel (b)")  # fmt: skip
+        ax_a.axvspan(
+            t[start], t[stop - 1], color="gold", alpha=0.2, lw=0, label="window of panel (b)"
+        )
     no_true = "" if "true" in r.angles else "\n(no reference markers: no true angle)"
-    ax_a.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small",
-                title="rotation from" + no_true, title_fontsize="small")  # fmt: skip
+    ax_a.legend(
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        fontsize="small",
+        title="rotation from" + no_true,
+        title_fontsize="small",
+    )
     _angle_panel(ax_b, t, tr, data, data.window_lines, slice(start, stop))
     if stop > start:
         ax_b.set_xlim(t[start], t[stop - 1] if stop - 1 > start else t[start] + 1.0 / tr.trial.rate)
@@ -363,8 +428,10 @@ def _draw_angles(fig: Figure, tr: TrialResult, data: FigureData, name: str) -> N
         if np.isfinite(r.E_HD).any()
         else "||E||_HD undefined: largest max ||E||"
     )
-    ax_b.set_title(f"(b) the most deformed window, {t[start]:.2f}-{t[max(stop - 1, start)]:.2f} s "
-                   f"({what})", loc="left")  # fmt: skip
+    ax_b.set_title(
+        f"(b) the most deformed window, {t[start]:.2f}-{t[max(stop - 1, start)]:.2f} s ({what})",
+        loc="left",
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -377,13 +444,19 @@ def _draw_strain(fig: Figure, tr: TrialResult, data: FigureData, name: str) -> N
     ax = fig.subplots()
     x, (e_all, e_combined, e_hd) = _per_frame(t, r.E_max["all"], r.E_max["combined"], r.E_HD)
     _plot(ax, x, e_all, color="red", lw=1.2, label=r"max $\Vert E\Vert$ of all TCPEs")
-    _plot(ax, x, e_combined, color="blue", lw=1.2,
-          label=r"max $\Vert E\Vert$ in the combined group")  # fmt: skip
-    _plot(ax, x, e_hd, color="green", lw=1.2,
-          label=r"$\Vert E\Vert_{HD}$ of the whole cluster")  # fmt: skip
-    ax.axhline(tr.settings.deformable_strain, color="0.4", ls=":", lw=1.0,
-               label=f"deformable frames: " r"$\Vert E\Vert_{HD}$"
-               f" > {tr.settings.deformable_strain:g}")  # fmt: skip
+    _plot(
+        ax, x, e_combined, color="blue", lw=1.2, label=r"max $\Vert E\Vert$ in the combined group"
+    )
+    _plot(ax, x, e_hd, color="green", lw=1.2, label=r"$\Vert E\Vert_{HD}$ of the whole cluster")
+    ax.axhline(
+        tr.settings.deformable_strain,
+        color="0.4",
+        ls=":",
+        lw=1.0,
+        label=f"deformable frames: "
+        r"$\Vert E\Vert_{HD}$"
+        f" > {tr.settings.deformable_strain:g}",
+    )
     ax.set_xlabel("time [s]")
     ax.set_ylabel(r"strain norm $\Vert E\Vert$ [-]")
     ax.set_title(f"{name}: strain (Solav et al. 2014, Fig. 5)", loc="left")
@@ -396,19 +469,34 @@ def _draw_rotation(fig: Figure, tr: TrialResult, data: FigureData, name: str) ->
     t = tr.trial.times
     ax = fig.subplots()
     x, (d_all, d_combined) = _per_frame(t, r.dphi_max["all"], r.dphi_max["combined"])
-    _plot(ax, x, d_all, color="red", lw=1.2,
-          label=r"max $\Vert\Delta\phi\Vert$ of all TCPEs")  # fmt: skip
-    _plot(ax, x, d_combined, color="blue", lw=1.2,
-          label=r"max $\Vert\Delta\phi\Vert$ in the combined group")  # fmt: skip
+    _plot(ax, x, d_all, color="red", lw=1.2, label=r"max $\Vert\Delta\phi\Vert$ of all TCPEs")
+    _plot(
+        ax,
+        x,
+        d_combined,
+        color="blue",
+        lw=1.2,
+        label=r"max $\Vert\Delta\phi\Vert$ in the combined group",
+    )
     ax.set_xlabel("time [s]")
     ax.set_ylabel(r"relative rotation $\Vert\Delta\phi\Vert$ [deg]")
     ax.set_title(f"{name}: relative rotation (Solav et al. 2014, Fig. 6)", loc="left")
     if not np.isfinite(r.dphi_max["all"]).any():  # eq. 16 needs two valid TCPEs in a frame
         n = len(tr.tcpe_labels)
-        why = ("a single TCPE has no other to rotate relative to" if n == 1 else
-               "no frame has two valid TCPEs")  # fmt: skip
-        ax.text(0.5, 0.5, f"No relative rotation (eq. 16): {why}.", transform=ax.transAxes,
-                ha="center", va="center", color="0.3")
+        why = (
+            "a single TCPE has no other to rotate relative to"
+            if n == 1
+            else "no frame has two valid TCPEs"
+        )
+        ax.text(
+            0.5,
+            0.5,
+            f"No relative rotation (eq. 16): {why}.",
+            transform=ax.transAxes,
+            ha="center",
+            va="center",
+            color="0.3",
+        )
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
     ax.grid(True, lw=0.4, alpha=0.5)
 
@@ -425,8 +513,13 @@ def _draw_selection(fig: Figure, tr: TrialResult, data: FigureData, name: str) -
     values = 100.0 * np.nan_to_num(share[shown], nan=0.0)
     ax = fig.subplots()
     y = np.arange(len(shown))
-    ax.barh(y, values, color="tab:blue", height=0.75,
-            label="share of the valid frames in the combined group")  # fmt: skip
+    ax.barh(
+        y,
+        values,
+        color="tab:blue",
+        height=0.75,
+        label="share of the valid frames in the combined group",
+    )
     ax.set_yticks(y, labels, fontsize=8 if len(shown) > 25 else 9)
     ax.invert_yaxis()  # highest first, at the top
     ax.set_xlim(0, 122)  # room for the counts right of a full bar
@@ -437,11 +530,18 @@ def _draw_selection(fig: Figure, tr: TrialResult, data: FigureData, name: str) -
         ax.text(v + 0.6, yi, text, va="center", fontsize=7, color="0.25")
     ax.set_xlabel("frames in the combined group [% of the frames where the TCPE was valid]")
     ax.set_ylabel("TCPE (its markers)")
-    which = (f"the top {len(shown)} of {n_tcpes} TCPEs" if n_tcpes > len(shown)
-             else "the one TCPE" if n_tcpes == 1 else f"all {n_tcpes} TCPEs")  # fmt: skip
-    ax.set_title(f"{name}: how often each TCPE was in the combined group\n({which} shown; "
-                 f"threshold {tr.settings.threshold:g}, min group {tr.settings.min_group})",
-                 loc="left")  # fmt: skip
+    which = (
+        f"the top {len(shown)} of {n_tcpes} TCPEs"
+        if n_tcpes > len(shown)
+        else "the one TCPE"
+        if n_tcpes == 1
+        else f"all {n_tcpes} TCPEs"
+    )
+    ax.set_title(
+        f"{name}: how often each TCPE was in the combined group\n({which} shown; "
+        f"threshold {tr.settings.threshold:g}, min group {tr.settings.min_group})",
+        loc="left",
+    )
     ax.legend(loc="lower right", fontsize="small")
     ax.grid(True, axis="x", lw=0.4, alpha=0.5)
 

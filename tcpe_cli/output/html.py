@@ -72,28 +72,34 @@ figcaption { color: #444; font-size: 0.95em; margin-top: 0.3em; }
 
 
 def _page(title: str, body: list[str]) -> str:
-    return "\n".join([
-        "<!DOCTYPE html>",
-        '<html lang="en">',
-        "<head>",
-        '<meta charset="utf-8">',
-        '<meta name="viewport" content="width=device-width, initial-scale=1">',
-        f"<title>{escape(title)}</title>",
-        f"<style>{_CSS}</style>",
-        "</head>",
-        "<body>",
-        *body,
-        "</body>",
-        "</html>",
-        "",
-    ])  # fmt: skip
+    return "\n".join(
+        [
+            "<!DOCTYPE html>",
+            '<html lang="en">',
+            "<head>",
+            '<meta charset="utf-8">',
+            '<meta name="viewport" content="width=device-width, initial-scale=1">',
+            f"<title>{escape(title)}</title>",
+            f"<style>{_CSS}</style>",
+            "</head>",
+            "<body>",
+            *body,
+            "</body>",
+            "</html>",
+            "",
+        ]
+    )
 
 
-def _table(header: list[str], rows: list[list[str]], numeric_from: int = 1,
-           raw_first: bool = False) -> str:  # fmt: skip
+def _table(
+    header: list[str], rows: list[list[str]], numeric_from: int = 1, raw_first: bool = False
+) -> str:
     """An HTML table; every cell escaped (the first column left as is when ``raw_first``)."""
-    out = ["<table>", "<thead><tr>" + "".join(f"<th>{escape(h)}</th>" for h in header)
-           + "</tr></thead>", "<tbody>"]  # fmt: skip
+    out = [
+        "<table>",
+        "<thead><tr>" + "".join(f"<th>{escape(h)}</th>" for h in header) + "</tr></thead>",
+        "<tbody>",
+    ]
     for row in rows:
         cells = []
         for i, cell in enumerate(row):
@@ -113,9 +119,12 @@ def table1_html(report: Report) -> str:
         return f'<p class="note">{escape(report.note)}.</p>'
     na = NOT_AVAILABLE
     if report.kind is ReportKind.ANGLES:
-        rows = [[m, na] if m in report.unavailable else
-                [m, format_range(methods[m]["angle_min"], methods[m]["angle_max"])]
-                for m in TABLE_METHODS]  # fmt: skip
+        rows = [
+            [m, na]
+            if m in report.unavailable
+            else [m, format_range(methods[m]["angle_min"], methods[m]["angle_max"])]
+            for m in TABLE_METHODS
+        ]
         return _table(["method", "angle range [deg]"], rows) + _footnotes_html(report)
     rows = []
     for m in TABLE_METHODS:
@@ -123,15 +132,21 @@ def table1_html(report: Report) -> str:
         if m in report.unavailable:
             rows.append([m, na, na, na])
             continue
-        rows.append([
-            method_label(report, m),
-            format_range(row["error_min"], row["error_max"]),
-            format_with_pct(row["rmse"], row["improvement_pct"], m),
-            format_with_pct(row["rmse_deformable"], row["improvement_deformable_pct"], m),
-        ])  # fmt: skip
+        rows.append(
+            [
+                method_label(report, m),
+                format_range(row["error_min"], row["error_max"]),
+                format_with_pct(row["rmse"], row["improvement_pct"], m),
+                format_with_pct(row["rmse_deformable"], row["improvement_deformable_pct"], m),
+            ]
+        )
     unreliable = " (unreliable, see below)" if report.deformable_unreliable else ""
-    header = ["method", "error range [deg]", "RMSE [deg] (% improvement), all frames",
-              f"RMSE [deg] (% improvement), deformable frames{unreliable}"]  # fmt: skip
+    header = [
+        "method",
+        "error range [deg]",
+        "RMSE [deg] (% improvement), all frames",
+        f"RMSE [deg] (% improvement), deformable frames{unreliable}",
+    ]
     return _table(header, rows) + _footnotes_html(report)
 
 
@@ -159,19 +174,58 @@ def _summary(report: Report) -> list[str]:
 
 def _poses_html(poses: dict) -> list[str]:
     """A segment's poses: each point's distance from its reconstruction, the 3-D errors."""
-    out = [f"<h3>Markers and landmarks reconstructed ({escape(poses['pose_method'])})</h3>",
-           _table(["point", "kind", "frames", "RMS [mm]", "max [mm]"],
-                  [[escape(label), row["kind"], str(row["frames"]), format_number(row["rms_mm"]),
-                    format_number(row["max_mm"])] for label, row in poses["points"].items()],
-                  numeric_from=2)]  # fmt: skip
+    out = [
+        f"<h3>Markers and landmarks reconstructed ({escape(poses['pose_method'])})</h3>",
+        _table(
+            ["point", "kind", "frames", "RMS [mm]", "max [mm]"],
+            [
+                [
+                    escape(label),
+                    row["kind"],
+                    str(row["frames"]),
+                    format_number(row["rms_mm"]),
+                    format_number(row["max_mm"]),
+                ]
+                for label, row in poses["points"].items()
+            ],
+            numeric_from=2,
+        ),
+    ]
     errors = poses.get("errors_3d")
     if errors:
-        out += ["<h3>3-D errors against the truth markers</h3>", _table(
-            ["method", "frames", "angle RMS [deg]", "angle max [deg]", "translation RMS [mm]",
-             "translation max [mm]", "at the centroid RMS [mm]", "at the centroid max [mm]"],
-            [[m, str(r["frames"]), *(format_number(r[k]) for k in (
-                "angle_rms_deg", "angle_max_deg", "translation_rms_mm", "translation_max_mm",
-                "centroid_rms_mm", "centroid_max_mm"))] for m, r in errors.items()])]  # fmt: skip
+        out += [
+            "<h3>3-D errors against the truth markers</h3>",
+            _table(
+                [
+                    "method",
+                    "frames",
+                    "angle RMS [deg]",
+                    "angle max [deg]",
+                    "translation RMS [mm]",
+                    "translation max [mm]",
+                    "at the centroid RMS [mm]",
+                    "at the centroid max [mm]",
+                ],
+                [
+                    [
+                        m,
+                        str(r["frames"]),
+                        *(
+                            format_number(r[k])
+                            for k in (
+                                "angle_rms_deg",
+                                "angle_max_deg",
+                                "translation_rms_mm",
+                                "translation_max_mm",
+                                "centroid_rms_mm",
+                                "centroid_max_mm",
+                            )
+                        ),
+                    ]
+                    for m, r in errors.items()
+                ],
+            ),
+        ]
     return out
 
 
@@ -179,13 +233,32 @@ def _joints_html(joints: dict) -> list[str]:
     out = ["<h2>Joints</h2>"]
     for name, j in joints.items():
         seq = j["sequence"]
-        out += [(f"<h3>{escape(name)} ({escape(j['proximal'])} -&gt; {escape(j['distal'])}, "
-                 f"{escape(seq)})</h3>"), _table(
-            ["method", "frames", *(f"{seq[k]} angle {k + 1} range [deg]" for k in range(3)),
-             "near gimbal lock"],
-            [[m, str(r["frames"]), *(format_range(r[f"angle_{k}_min"], r[f"angle_{k}_max"])
-                                     for k in (1, 2, 3)), str(r["frames_near_gimbal_lock"])]
-             for m, r in j["methods"].items()])]  # fmt: skip
+        out += [
+            (
+                f"<h3>{escape(name)} ({escape(j['proximal'])} -&gt; {escape(j['distal'])}, "
+                f"{escape(seq)})</h3>"
+            ),
+            _table(
+                [
+                    "method",
+                    "frames",
+                    *(f"{seq[k]} angle {k + 1} range [deg]" for k in range(3)),
+                    "near gimbal lock",
+                ],
+                [
+                    [
+                        m,
+                        str(r["frames"]),
+                        *(
+                            format_range(r[f"angle_{k}_min"], r[f"angle_{k}_max"])
+                            for k in (1, 2, 3)
+                        ),
+                        str(r["frames_near_gimbal_lock"]),
+                    ]
+                    for m, r in j["methods"].items()
+                ],
+            ),
+        ]
     return out
 
 
@@ -196,8 +269,10 @@ def _report_body(report: Report) -> list[str]:
         out = []
         for name, segment in (report.segments or {}).items():
             out.append(f"<h2>Segment {escape(name)}</h2>")
-            out += [line.replace("<h2>", "<h3>").replace("</h2>", "</h3>")
-                    for line in _report_body(segment)]  # fmt: skip
+            out += [
+                line.replace("<h2>", "<h3>").replace("</h2>", "</h3>")
+                for line in _report_body(segment)
+            ]
         if report.joints:
             out += _joints_html(report.joints)
         return out
@@ -206,13 +281,19 @@ def _report_body(report: Report) -> list[str]:
     if report.kind is ReportKind.EMPTY:
         return out
     d = report.deformation
-    out += ["<h2>Deformation</h2>", _table(["measure", "max"], [
-        ["max ||E|| of all TCPEs", format_number(d["E_max_all"], 3)],
-        ["max ||E|| in the combined group", format_number(d["E_max_combined"], 3)],
-        ["max ||E||_HD", format_number(d["E_HD_max"], 3)],
-        ["max ||dphi|| of all TCPEs [deg]", format_number(d["dphi_max_all"])],
-        ["max ||dphi|| in the combined group [deg]", format_number(d["dphi_max_combined"])],
-    ])]  # fmt: skip
+    out += [
+        "<h2>Deformation</h2>",
+        _table(
+            ["measure", "max"],
+            [
+                ["max ||E|| of all TCPEs", format_number(d["E_max_all"], 3)],
+                ["max ||E|| in the combined group", format_number(d["E_max_combined"], 3)],
+                ["max ||E||_HD", format_number(d["E_HD_max"], 3)],
+                ["max ||dphi|| of all TCPEs [deg]", format_number(d["dphi_max_all"])],
+                ["max ||dphi|| in the combined group [deg]", format_number(d["dphi_max_combined"])],
+            ],
+        ),
+    ]
     conditioning = conditioning_sentence(report)
     if conditioning:
         out.append(f'<p class="note">{escape(conditioning)}</p>')
@@ -220,8 +301,10 @@ def _report_body(report: Report) -> list[str]:
     if missing:
         out += ["<h2>Frames without an estimate</h2>", "<ul>"]
         frames = report.frames
-        out += [f"<li>{escape(f'{v} of {frames} frames {WITHOUT_WORDS.get(k, k)}')}</li>"
-                for k, v in missing.items()]  # fmt: skip
+        out += [
+            f"<li>{escape(f'{v} of {frames} frames {WITHOUT_WORDS.get(k, k)}')}</li>"
+            for k, v in missing.items()
+        ]
         out += ["</ul>"]
     if report.poses is not None:
         out += _poses_html(report.poses)
@@ -232,8 +315,12 @@ def _warnings(report: Report) -> list[str]:
     warnings = report.warnings or []
     if not warnings:
         return []
-    return ["<h2>Warnings</h2>", '<ul class="warnings">',
-            *(f"<li>{escape(str(w))}</li>" for w in warnings), "</ul>"]  # fmt: skip
+    return [
+        "<h2>Warnings</h2>",
+        '<ul class="warnings">',
+        *(f"<li>{escape(str(w))}</li>" for w in warnings),
+        "</ul>",
+    ]
 
 
 def trial_html(report: Report, figure_pngs: dict[str, bytes]) -> str:
@@ -325,7 +412,9 @@ def batch_html(pooled_report: Report, trial_pages: list[tuple[str, str | None]])
             elif pooled_report.kind is ReportKind.SEGMENTS:
                 table_rows.append([cell, str(t.frames)])
             elif no_ref:
-                table_rows.append([cell, str(t.frames), format_number(t.deformation["E_HD_max"], 3)])
+                table_rows.append(
+                    [cell, str(t.frames), format_number(t.deformation["E_HD_max"], 3)]
+                )
             else:
                 table_rows.append(
                     [cell, str(t.frames), str(t.frames_compared)]
@@ -340,7 +429,8 @@ def batch_html(pooled_report: Report, trial_pages: list[tuple[str, str | None]])
     return _page("TCPE batch report", body)
 
 
-def write_batch_html(pooled_report: Report, trial_pages: list[tuple[str, str | None]],
-                     path: str | Path) -> None:  # fmt: skip
+def write_batch_html(
+    pooled_report: Report, trial_pages: list[tuple[str, str | None]], path: str | Path
+) -> None:
     """Write :func:`batch_html` to ``path`` atomically."""
     write_text_atomic(path, batch_html(pooled_report, trial_pages))

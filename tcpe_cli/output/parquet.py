@@ -76,8 +76,9 @@ def _arrow_strings(texts: list[str]) -> pa.Array:
     data = [t.encode("utf-8") for t in texts]
     offsets = np.zeros(len(data) + 1, dtype=np.int32)
     np.cumsum([len(d) for d in data], out=offsets[1:])
-    return pa.Array.from_buffers(pa.string(), len(data),
-                                 [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(data))])  # fmt: skip
+    return pa.Array.from_buffers(
+        pa.string(), len(data), [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(data))]
+    )
 
 
 def _encoding(schema: pa.Schema) -> dict:
@@ -90,8 +91,11 @@ def _encoding(schema: pa.Schema) -> dict:
     the same bits. Readers need Parquet's BYTE_STREAM_SPLIT encoding (format 2.8): pyarrow,
     pandas, polars, DuckDB and Spark read it."""
     floats = [f.name for f in schema if pa.types.is_floating(f.type)]
-    return {"use_dictionary": _dictionary_columns(schema), "use_byte_stream_split": floats,
-            "compression": "zstd"}  # fmt: skip
+    return {
+        "use_dictionary": _dictionary_columns(schema),
+        "use_byte_stream_split": floats,
+        "compression": "zstd",
+    }
 
 
 def _dictionary_columns(schema: pa.Schema) -> list[str]:
@@ -137,8 +141,9 @@ def frame_table(tr: TrialResult, metadata: dict | None = None) -> pa.Table:
     table = pa.table({name: _arrow(values) for name, values in cols.items()})
     if tr.deformable_unreliable is not None:  # the column flagged, as the report's is
         k = table.schema.get_field_index("deformable")
-        flagged = table.schema.field(k).with_metadata({DEFORMABLE_UNRELIABLE_KEY:
-                                                       tr.deformable_unreliable})  # fmt: skip
+        flagged = table.schema.field(k).with_metadata(
+            {DEFORMABLE_UNRELIABLE_KEY: tr.deformable_unreliable}
+        )
         table = table.cast(table.schema.set(k, flagged))
     if metadata is not None:
         table = table.replace_schema_metadata({METADATA_KEY: json.dumps(metadata)})
@@ -157,8 +162,9 @@ def segments_frame_table(trs: Sequence[TrialResult], metadata: dict | None = Non
         tables.append(table.cast(table.schema.set(k, table.schema.field(k).remove_metadata())))
     table = pa.concat_tables(tables).combine_chunks()
     codes = np.repeat(np.arange(len(trs)), [t.num_rows for t in tables])
-    table = table.add_column(2, "segment",
-                             _repeat_strings([tr.selection.segment for tr in trs], codes))  # fmt: skip
+    table = table.add_column(
+        2, "segment", _repeat_strings([tr.selection.segment for tr in trs], codes)
+    )
     if metadata is not None:
         table = table.replace_schema_metadata({METADATA_KEY: json.dumps(metadata)})
     return table
@@ -182,8 +188,12 @@ def _repeat_strings(texts: Sequence[str], index: np.ndarray) -> pa.DictionaryArr
     return pa.DictionaryArray.from_arrays(_arrow(codes), _arrow_strings(unique))
 
 
-def markers_table(points: Sequence[SegmentPoints], frames: np.ndarray, times: np.ndarray,
-                  metadata: dict | None = None) -> pa.Table:  # fmt: skip
+def markers_table(
+    points: Sequence[SegmentPoints],
+    frames: np.ndarray,
+    times: np.ndarray,
+    metadata: dict | None = None,
+) -> pa.Table:
     """One row a frame and point (frame-major, the segments' points in order): ``frame``,
     ``time_s``, ``segment``, ``point``, ``kind``, the reconstruction ``x``, ``y``, ``z``, the
     measurement ``x_measured``, ``y_measured``, ``z_measured`` (NaN where not measured) and
@@ -203,8 +213,10 @@ def markers_table(points: Sequence[SegmentPoints], frames: np.ndarray, times: np
         "time_s": _arrow(np.repeat(times, n_points)),
         "segment": _repeat_strings(segments, np.tile(seg_of, n_frames)),
         "point": _repeat_strings(labels, np.tile(np.arange(n_points), n_frames)),
-        "kind": _repeat_strings(kind_names, np.tile([kind_names.index(k) for k in kinds], n_frames)),
-    }  # fmt: skip
+        "kind": _repeat_strings(
+            kind_names, np.tile([kind_names.index(k) for k in kinds], n_frames)
+        ),
+    }
     for k, c in enumerate("xyz"):
         columns[c] = _arrow(rec[:, k])
     for k, c in enumerate("xyz"):
@@ -216,8 +228,12 @@ def markers_table(points: Sequence[SegmentPoints], frames: np.ndarray, times: np
     return table
 
 
-def joints_table(joints: Sequence[JointResult], frames: np.ndarray, times: np.ndarray,
-                 metadata: dict | None = None) -> pa.Table:  # fmt: skip
+def joints_table(
+    joints: Sequence[JointResult],
+    frames: np.ndarray,
+    times: np.ndarray,
+    metadata: dict | None = None,
+) -> pa.Table:
     """One row a frame, joint and method (frame-major): ``frame``, ``time_s``, ``joint``,
     ``method``, ``angle_1``, ``angle_2``, ``angle_3`` (degrees, in the joint's sequence's
     order), ``q_w``, ``q_x``, ``q_y``, ``q_z``, ``near_gimbal_lock``; each joint's sequence in
@@ -233,8 +249,10 @@ def joints_table(joints: Sequence[JointResult], frames: np.ndarray, times: np.nd
         "frame": _arrow(np.repeat(frames.astype(np.int64), n)),
         "time_s": _arrow(np.repeat(times, n)),
         "joint": _repeat_strings(names, np.tile([k for k, _ in pairs], n_frames)),
-        "method": _repeat_strings(list(METHODS), np.tile([METHODS.index(m) for _, m in pairs], n_frames)),
-    }  # fmt: skip
+        "method": _repeat_strings(
+            list(METHODS), np.tile([METHODS.index(m) for _, m in pairs], n_frames)
+        ),
+    }
     for k in range(3):
         columns[f"angle_{k + 1}"] = _arrow(angles[:, k])
     for k, c in enumerate("wxyz"):
@@ -242,8 +260,14 @@ def joints_table(joints: Sequence[JointResult], frames: np.ndarray, times: np.nd
     columns["near_gimbal_lock"] = _arrow(near)
     table = pa.table(columns)
     meta = dict(metadata or {})
-    meta["joints"] = {j.joint.name: {"proximal": j.joint.proximal, "distal": j.joint.distal,
-                                     "sequence": j.joint.sequence} for j in joints}  # fmt: skip
+    meta["joints"] = {
+        j.joint.name: {
+            "proximal": j.joint.proximal,
+            "distal": j.joint.distal,
+            "sequence": j.joint.sequence,
+        }
+        for j in joints
+    }
     return table.replace_schema_metadata({METADATA_KEY: json.dumps(meta)})
 
 
@@ -277,8 +301,9 @@ class TriangleTableWriter:
         ("in_combined", pa.bool_()),
     ]
 
-    def __init__(self, path: str | Path, labels: list[str], first_frame: int,
-                 metadata: dict | None = None):  # fmt: skip
+    def __init__(
+        self, path: str | Path, labels: list[str], first_frame: int, metadata: dict | None = None
+    ):
         self.path = Path(path)
         self.first_frame = first_frame
         schema = pa.schema(self.SCHEMA_FIELDS)

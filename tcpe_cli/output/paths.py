@@ -49,16 +49,26 @@ class OutputPaths:
     def every_output(self) -> list[Path]:
         """Every file of the trial's outputs that exists in its folder, whatever run wrote it:
         these paths' and any other figure of the stem (``<stem>.tcpe-fig-*.png``)."""
-        named = [self.frames, self.triangles, self.report_md, self.report_json,
-                 self.report_html, self.markers, self.joints, self.c3d, self.trc,
-                 *self.figures.values()]  # fmt: skip
+        named = [
+            self.frames,
+            self.triangles,
+            self.report_md,
+            self.report_json,
+            self.report_html,
+            self.markers,
+            self.joints,
+            self.c3d,
+            self.trc,
+            *self.figures.values(),
+        ]
         folder, prefix = self.frames.parent, self.frames.name[: -len(".tcpe.parquet")]
         figures = sorted(folder.glob(f"{glob.escape(prefix)}.tcpe-fig-*.png"))
         return [p for p in dict.fromkeys(named + figures) if p.is_file()]
 
 
-def output_paths(out_dir: str | Path, stem: str, segments: Sequence[str] | None = None,
-                 joints: bool = False) -> OutputPaths:  # fmt: skip
+def output_paths(
+    out_dir: str | Path, stem: str, segments: Sequence[str] | None = None, joints: bool = False
+) -> OutputPaths:
     """The output files of the trial named ``stem`` in ``out_dir``.
 
     ``segments``: the names of a trial's segments (their figures are each segment's); None for
@@ -72,8 +82,11 @@ def output_paths(out_dir: str | Path, stem: str, segments: Sequence[str] | None 
     """
     out_dir = Path(out_dir)
     p = lambda suffix: out_dir / f"{stem}{suffix}"
-    keys = list(FIGURE_NAMES) if segments is None else [
-        f"{segment}-{k}" for segment in segments for k in FIGURE_NAMES]  # fmt: skip
+    keys = (
+        list(FIGURE_NAMES)
+        if segments is None
+        else [f"{segment}-{k}" for segment in segments for k in FIGURE_NAMES]
+    )
     keys += ["joints"] if joints else []
     return OutputPaths(
         frames=p(".tcpe.parquet"),

@@ -109,9 +109,12 @@ def table_markdown(report: Report) -> str:
     na = NOT_AVAILABLE
     if report.kind is ReportKind.ANGLES:
         lines = ["| method | angle range [deg] |", "|---|---|"]
-        lines += [f"| {m} | {na} |" if m in report.unavailable else
-                  f"| {m} | {format_range(methods[m]['angle_min'], methods[m]['angle_max'])} |"
-                  for m in TABLE_METHODS]  # fmt: skip
+        lines += [
+            f"| {m} | {na} |"
+            if m in report.unavailable
+            else f"| {m} | {format_range(methods[m]['angle_min'], methods[m]['angle_max'])} |"
+            for m in TABLE_METHODS
+        ]
     else:
         unreliable = " (unreliable, see below)" if report.deformable_unreliable else ""
         lines = [
@@ -150,8 +153,11 @@ def summary_line(report: Report) -> str:
 
 def missing_counts(report: Report) -> dict[str, int]:
     """The nonzero counts of frames without an estimate, but those of methods not available."""
-    return {k: v for k, v in report.frames_without.items()
-            if v and WITHOUT_METHODS.get(k) not in report.unavailable}  # fmt: skip
+    return {
+        k: v
+        for k, v in report.frames_without.items()
+        if v and WITHOUT_METHODS.get(k) not in report.unavailable
+    }
 
 
 def rmse_cell(report: Report, m: str) -> str:
@@ -171,8 +177,11 @@ def conditioning_sentence(report: Report) -> str | None:
     if not c or not (np.isfinite(c["reference_frame"]) or c["frames_with_HD"]):
         return None
     pooled = report.trials is not None
-    where = ("the least of the trials' reference configurations" if pooled
-             else "the reference configuration")  # fmt: skip
+    where = (
+        "the least of the trials' reference configurations"
+        if pooled
+        else "the reference configuration"
+    )
     ratio = lambda x: f"{x:.2e}" if np.isfinite(x) else "-"
     return (
         "Conditioning of the homogeneous fit (smallest / largest eigenvalue of sum dX (x) dX, "
@@ -185,24 +194,41 @@ def conditioning_sentence(report: Report) -> str | None:
 def poses_markdown(poses: dict, level: str = "##") -> list[str]:
     """A segment's poses as Markdown lines: each point's distance from its reconstruction and,
     with truth markers, the 3-D errors of each method."""
-    out = [f"{level} Markers and landmarks reconstructed ({poses['pose_method']})", "",
-           ("Distance between each measured point and its reconstruction by the pose: the "
+    out = [
+        f"{level} Markers and landmarks reconstructed ({poses['pose_method']})",
+        "",
+        (
+            "Distance between each measured point and its reconstruction by the pose: the "
             "soft-tissue artefact of a cluster marker as the method sees it, the reconstruction "
-            "error of a landmark worn in the trial."), "",
-           "| point | kind | frames | RMS [mm] | max [mm] |", "|---|---|---|---|---|"]  # fmt: skip
+            "error of a landmark worn in the trial."
+        ),
+        "",
+        "| point | kind | frames | RMS [mm] | max [mm] |",
+        "|---|---|---|---|---|",
+    ]
     for label, row in poses["points"].items():
-        out.append(f"| {label} | {row['kind']} | {row['frames']} | "
-                   f"{format_number(row['rms_mm'])} | {format_number(row['max_mm'])} |")  # fmt: skip
+        out.append(
+            f"| {label} | {row['kind']} | {row['frames']} | "
+            f"{format_number(row['rms_mm'])} | {format_number(row['max_mm'])} |"
+        )
     out.append("")
     errors = poses.get("errors_3d")
     if errors:
-        out += [f"{level} 3-D errors against the truth markers", "",
-                ("Angle: the geodesic angle between R_method and R_true. Translation: "
-                 "|t_method - t_true|. At the centroid: the distance between where the two poses "
-                 "put the cluster's centroid."), "",
-                ("| method | frames | angle RMS [deg] | angle max [deg] | translation RMS [mm] | "
-                 "translation max [mm] | at the centroid RMS [mm] | at the centroid max [mm] |"),
-                "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+        out += [
+            f"{level} 3-D errors against the truth markers",
+            "",
+            (
+                "Angle: the geodesic angle between R_method and R_true. Translation: "
+                "|t_method - t_true|. At the centroid: the distance between where the two poses "
+                "put the cluster's centroid."
+            ),
+            "",
+            (
+                "| method | frames | angle RMS [deg] | angle max [deg] | translation RMS [mm] | "
+                "translation max [mm] | at the centroid RMS [mm] | at the centroid max [mm] |"
+            ),
+            "|---|---|---|---|---|---|---|---|",
+        ]
         for m, row in errors.items():
             out.append(
                 f"| {m} | {row['frames']} | {format_number(row['angle_rms_deg'])} | "
@@ -217,18 +243,30 @@ def poses_markdown(poses: dict, level: str = "##") -> list[str]:
 
 def joints_markdown(joints: dict) -> list[str]:
     """The joints' angle ranges by method, as Markdown lines."""
-    out = ["## Joints", "",
-           ("Angles since the reference posture (R_joint = R_proximal^T R_distal), intrinsic, in "
-            "each joint's sequence."), ""]  # fmt: skip
+    out = [
+        "## Joints",
+        "",
+        (
+            "Angles since the reference posture (R_joint = R_proximal^T R_distal), intrinsic, in "
+            "each joint's sequence."
+        ),
+        "",
+    ]
     for name, j in joints.items():
         seq = j["sequence"]
-        out += [f"### {name} ({j['proximal']} -> {j['distal']}, {seq})", "",
-                (f"| method | frames | {seq[0]} angle 1 range [deg] | {seq[1]} angle 2 range "
-                 f"[deg] | {seq[2]} angle 3 range [deg] | near gimbal lock |"),
-                "|---|---|---|---|---|---|"]  # fmt: skip
+        out += [
+            f"### {name} ({j['proximal']} -> {j['distal']}, {seq})",
+            "",
+            (
+                f"| method | frames | {seq[0]} angle 1 range [deg] | {seq[1]} angle 2 range "
+                f"[deg] | {seq[2]} angle 3 range [deg] | near gimbal lock |"
+            ),
+            "|---|---|---|---|---|---|",
+        ]
         for m, row in j["methods"].items():
-            ranges = " | ".join(format_range(row[f"angle_{k}_min"], row[f"angle_{k}_max"])
-                                for k in (1, 2, 3))  # fmt: skip
+            ranges = " | ".join(
+                format_range(row[f"angle_{k}_min"], row[f"angle_{k}_max"]) for k in (1, 2, 3)
+            )
             out.append(f"| {m} | {row['frames']} | {ranges} | {row['frames_near_gimbal_lock']} |")
         out.append("")
     return out
@@ -238,12 +276,19 @@ def _head_markdown(report: Report) -> list[str]:
     """A report's title, whether it is partial, and a pooled report's settings."""
     out = [f"# TCPE report: {report.trial}", ""]
     if report.interrupted is not None:  # a batch stopped early
-        out += [(f"**Partial report**: the batch was interrupted ({report.interrupted}); "
-                 f"{len(report.unfinished or [])} trials were not processed: "
-                 f"{', '.join(report.unfinished or [])}."), ""]  # fmt: skip
+        out += [
+            (
+                f"**Partial report**: the batch was interrupted ({report.interrupted}); "
+                f"{len(report.unfinished or [])} trials were not processed: "
+                f"{', '.join(report.unfinished or [])}."
+            ),
+            "",
+        ]
     if report.settings is not None:
-        out += ["Settings: " + "; ".join(f"{k} = {json.dumps(v)}"
-                                         for k, v in report.settings.items()), ""]  # fmt: skip
+        out += [
+            "Settings: " + "; ".join(f"{k} = {json.dumps(v)}" for k, v in report.settings.items()),
+            "",
+        ]
     return out
 
 
@@ -251,9 +296,15 @@ def _failures_markdown(report: Report) -> list[str]:
     """A pooled report's files that failed."""
     if not report.failures:
         return []
-    return ["## Files that failed", "",
-            *(f"- {f['error']}" if str(f["file"]) in f["error"] else f"- {f['file']}: {f['error']}"
-              for f in report.failures), ""]  # fmt: skip
+    return [
+        "## Files that failed",
+        "",
+        *(
+            f"- {f['error']}" if str(f["file"]) in f["error"] else f"- {f['file']}: {f['error']}"
+            for f in report.failures
+        ),
+        "",
+    ]
 
 
 def _segments_markdown(report: Report) -> str:
@@ -318,9 +369,11 @@ def report_markdown(report: Report) -> str:
         out += ["## Trials", ""]
         if report.kind is ReportKind.ANGLES:
             out += ["| trial | frames | max ‖E‖_HD |", "|---|---|---|"]
-            out += [f"| {t.path or t.trial} | {t.frames} | "
-                    f"{format_number(t.deformation['E_HD_max'], 3)} |"
-                    for t in report.trials]  # fmt: skip
+            out += [
+                f"| {t.path or t.trial} | {t.frames} | "
+                f"{format_number(t.deformation['E_HD_max'], 3)} |"
+                for t in report.trials
+            ]
         else:
             out += [
                 (
