@@ -1,7 +1,7 @@
 """The Python API: :func:`analyse` a trial, get a :class:`Result` of DataFrames and objects.
 
 The same analysis as ``tcpe run``, built on the same layers (:func:`~tcpe_cli.io.read_trial`,
-:func:`~tcpe_cli.pipeline.prepare`, :mod:`tcpe_cli.table1`, :mod:`tcpe_cli.output`), without
+:func:`~tcpe_cli.pipeline.prepare`, :mod:`tcpe_cli.pipeline.table1`, :mod:`tcpe_cli.output`), without
 printing: what the command prints as warnings reaches a caller through :func:`warnings.warn`,
 as an :class:`~tcpe_cli.errors.InputFileWarning` (the reader's) or a :class:`TcpeWarning` (the
 analysis'), and errors are the exceptions of :mod:`tcpe_cli.errors`.
@@ -10,7 +10,6 @@ analysis'), and errors are the exceptions of :mod:`tcpe_cli.errors`.
 from __future__ import annotations
 
 import json
-import numbers
 import os
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
@@ -22,25 +21,22 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from .engine import METHODS
-from .errors import InputFileWarning, SelectionError, SettingsError
-from .files import sha256_of
+from .errors import InputFileWarning, TcpeError, TcpeWarning
 from .io import read_trial
-from .output.parquet import METADATA_KEY, TriangleTableWriter
+from .output.parquet import (
+    METADATA_KEY,
+    TriangleTableWriter,
+    products_frame_table,
+    products_joints_table,
+    products_markers_table,
+)
 from .output.paths import OutputPaths, output_paths
 from .output.report import report_json, report_markdown
-from .pipeline import (
-    DEFAULT_REFERENCE,
-    Settings,
-    TrialResult,
-    prepare_segments,
-)
-from .table1 import (
-    PAPER_TABLE1,
-    TABLE_METHODS,
-    Report,
-    TrialErrors,
-    trial_report,
-)
+from .pipeline import defaults
+from .pipeline.analysis import TrialResult
+from .pipeline.settings import PAPER_REFERENCE, MarkerSelection, Settings
+from .pipeline.table1 import PAPER_TABLE1, TABLE_METHODS, Report, TrialErrors, trial_report
+from .system.files import sha256_of
 from .trial import Trial
 
 if TYPE_CHECKING:
@@ -48,8 +44,9 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
     from scipy.spatial.transform import Rotation
 
-    from .batching import BatchRun
-    from .run import RunOptions, TrialProducts
+    from .batching.runner import BatchRun
+    from .batching.work import RunOptions
+    from .pipeline.products import TrialProducts
 
 __all__ = [
     "BatchResult",
@@ -62,195 +59,16 @@ __all__ = [
     "batch",
 ]
 
-#: What a selection may be given as: the CLI's text, or a list of labels or 0-based indices.
-MarkerSelection = str | Sequence[str | int]
-
-
-class _Default(str):
-    """A default selection: the same text as :data:`~tcpe_cli.pipeline.DEFAULT_REFERENCE`, but
-    told apart from that text passed on purpose (``reference="markers1-4"``), which is the
-    caller's choice, as it is when typed on the command line."""
-
-    __slots__ = ()
-
-
-#: The default of ``reference``: markers 1-4, used only where they are rigid.
-_DEFAULT_REFERENCE = _Default(DEFAULT_REFERENCE)
-
-
-class TcpeWarning(UserWarning):
-    """What the analysis notices and ``tcpe run`` prints as ``tcpe: warning: ...``: a large
-    share of frames without an estimate, a method not available for the cluster, a reference
-    that is not rigid... Filter it as any warning:
-    ``warnings.simplefilter("ignore", tcpe_cli.TcpeWarning)``.
-
-    Examples
-    --------
-    A cluster of 3 markers has one TCPE and no homogeneous fit (HD needs 4 markers):
-
-    >>> import warnings
-    >>> from pathlib import Path
-    >>> import tcpe_cli
-    >>> path = Path(tcpe_cli.__file__).parents[1] / "sample_data" / "pendulum_trial1.c3d"
-    >>> with warnings.catch_warnings(record=True) as caught:
-    ...     warnings.simplefilter("always", tcpe_cli.TcpeWarning)
-    ...     result = tcpe_cli.analyse(path, cluster="markers5-7", min_group=1)
-    >>> any("HD is not available" in str(w.message) for w in caught)
-    True
-    >>> with warnings.catch_warnings():
-    ...     warnings.simplefilter("ignore", tcpe_cli.TcpeWarning)  # or silence them
-    ...     result = tcpe_cli.analyse(path, cluster="markers5-7", min_group=1)
-    """
-
-
-def _selection_text(
-    value: MarkerSelection | None,
-    labels: tuple[str, ...] | None,
-    option: str,
-    *,
-    axis: bool = False,
-) -> str | None:
-    """A selection in the form :func:`~tcpe_cli.selection.parse_selection` takes.
-
-    A string is kept as it is. In a list, an index ``i`` becomes ``markers{i+1}``, a label is
-    kept where the parser reads it back as that label, and is otherwise (a ',' in it, spaces
-    around it) written by its position. For the axis, a list of three numbers with a float among
-    them is a vector. ``labels`` None (a batch, whose trials' markers may differ) checks no
-    index against the markers, and refuses a label that only a position could select.
-    """
-    if value is None or isinstance(value, str):
-        return None if value is None else str(value)  # a plain str, not the _Default
-    items = list(np.asarray(value).tolist() if isinstance(value, np.ndarray) else value)
-    if (
-        axis
-        and len(items) == 3
-        and any(isinstance(v, float) for v in items)
-        and all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in items)
-    ):
-        return ",".join(repr(float(v)) for v in items)
-    tokens = []
-    for item in items:
-        if isinstance(item, numbers.Integral) and not isinstance(item, bool):
-            i = int(item)
-            if labels is None and i < 0:
-                raise SelectionError(f"{option}: index {i} is negative: indices are 0-based")
-            if labels is not None and not 0 <= i < len(labels):
-                raise SelectionError(
-                    f"{option}: index {i} is out of range: this trial has markers 0-"
-                    f"{len(labels) - 1} (0-based)"
-                )
-            tokens.append(f"markers{i + 1}")
-        elif isinstance(item, str):
-            plain = item and "," not in item and item.strip() == item
-            if not plain and labels is None:
-                raise SelectionError(
-                    f"{option}: the label {item!r} can only be selected by its "
-                    "position, which a batch's trials may not share: give its "
-                    "0-based index"
-                )
-            if not plain and item in labels:
-                tokens.append(f"markers{labels.index(item) + 1}")
-            elif not plain:
-                raise SelectionError(
-                    f"{option}: no marker {item!r} in this trial. Available: {', '.join(labels)}"
-                )
-            else:
-                tokens.append(item)
-        else:
-            raise TypeError(
-                f"{option}: a selection is a string or a list of labels or 0-based "
-                f"indices, got an item {item!r}"
-            )
-    return ",".join(tokens)
-
-
-def _settings(
-    labels: tuple[str, ...] | None,
-    axis: MarkerSelection | None,
-    reference: MarkerSelection | None,
-    cluster: MarkerSelection | None,
-    ref_frame: int | None,
-    threshold: float,
-    min_group: int,
-    deformable_strain: float,
-    *,
-    segments: Mapping[str, Any] | None = None,
-    landmarks: Mapping[str, MarkerSelection] | None = None,
-    joints: Mapping[str, str | Sequence[str]] | None = None,
-    pose_method: str = "combined",
-    static_frames: str | Sequence[int] | None = None,
-    landmark_labels: tuple[str, ...] | None = None,
-) -> Settings:
-    """The pipeline's Settings from the API's arguments, as the command line makes them: a
-    reference passed (even the default's text) is the caller's choice."""
-    given = reference is not _DEFAULT_REFERENCE
-    if isinstance(reference, str) and reference.strip().lower() == "none":
-        reference = None
-    lm_labels = landmark_labels if landmark_labels is not None else labels
-    specs = {}
-    for name, value in (segments or {}).items():
-        spec = dict(value) if isinstance(value, Mapping) else {"markers": value}
-        unknown = set(spec) - {"markers", "landmarks", "reference"}
-        if unknown or "markers" not in spec:
-            raise SettingsError(
-                f"segments[{name!r}]: a selection of markers, or a dict of "
-                "'markers' (required), 'landmarks' and 'reference'"
-                + (f", not {', '.join(sorted(unknown))}" if unknown else "")
-            )
-        specs[name] = {
-            "markers": _selection_text(spec["markers"], labels, f"--segment {name}"),
-            "landmarks": _selection_text(spec.get("landmarks"), lm_labels, f"--landmark {name}"),
-            "reference": _selection_text(spec.get("reference"), labels, f"--reference {name}"),
-        }
-    if specs:
-        if given and reference is not None:
-            raise SettingsError(
-                "with segments, give each segment's truth markers in "
-                "segments={name: {'markers': ..., 'reference': ...}}"
-            )
-        reference, given = None, False
-    joint_specs = []
-    for name, value in (joints or {}).items():
-        parts = value.split(":") if isinstance(value, str) else list(value)
-        if len(parts) not in (2, 3):
-            raise SettingsError(
-                f"joints[{name!r}]: 'PROXIMAL:DISTAL[:SEQUENCE]' or a tuple "
-                f"(proximal, distal[, sequence]), got {value!r}"
-            )
-        joint_specs.append((name, parts[0], parts[1], parts[2] if len(parts) == 3 else None))
-    if static_frames is not None and not isinstance(static_frames, str):
-        first, last = static_frames
-        static_frames = f"{first}:{last}"
-    return Settings.assemble(
-        segments=specs,
-        landmarks={
-            name: [_selection_text(v, lm_labels, f"--landmark {name}")]
-            for name, v in (landmarks or {}).items()
-        },
-        joints=joint_specs,
-        axis=_selection_text(axis, labels, "--axis", axis=True),
-        reference=_selection_text(reference, labels, "--reference"),
-        cluster=_selection_text(cluster, labels, "--cluster"),
-        ref_frame=ref_frame,
-        threshold=threshold,
-        min_group=min_group,
-        deformable_strain=deformable_strain,
-        reference_given=given,
-        pose_method=pose_method,
-        static_frames=static_frames,
-    )
-
 
 class TableReport:
-    """Table 1 of a trial, as a notebook shows it: the :class:`~tcpe_cli.table1.Report` with
+    """Table 1 of a trial, as a notebook shows it: the :class:`~tcpe_cli.pipeline.table1.Report` with
     its JSON form, a DataFrame and Markdown and HTML reprs.
 
     Every attribute of the Report (``kind``, ``methods``, ``warnings``...) is read through.
 
     Examples
     --------
-    >>> from tcpe_cli.table1 import table1
-    >>> from tcpe_cli.table1 import table1
+    >>> from tcpe_cli.pipeline.table1 import table1
     >>> report = TableReport(table1([], "pooled"))
     >>> report.kind.value, report.to_dict()["no_trial"]
     ('empty', 'no trial could be processed')
@@ -269,7 +87,7 @@ class TableReport:
         return json.loads(report_json(self.report))
 
     def to_frame(self) -> pd.DataFrame:
-        """Table 1 as a DataFrame: one row a method (:data:`~tcpe_cli.table1.TABLE_METHODS`),
+        """Table 1 as a DataFrame: one row a method (:data:`~tcpe_cli.pipeline.table1.TABLE_METHODS`),
         one column a value of its row (deg and %; NaN where the method is not available). A
         report of several segments gives each segment's rows, indexed (segment, method)."""
         import pandas as pd
@@ -300,8 +118,7 @@ class TableReport:
 
         Examples
         --------
-        >>> from tcpe_cli.table1 import table1
-        >>> from tcpe_cli.table1 import table1
+        >>> from tcpe_cli.pipeline.table1 import table1
         >>> TableReport(table1([], "pooled")).compare_paper()
         Traceback (most recent call last):
             ...
@@ -338,7 +155,7 @@ class Result:
 
     Attributes
     ----------
-    products : the :class:`~tcpe_cli.run.TrialProducts`: each segment's
+    products : the :class:`~tcpe_cli.pipeline.products.TrialProducts`: each segment's
         :class:`~tcpe_cli.pipeline.TrialResult` (with the per-TCPE arrays), the errors, the
         reconstructed points and the joints.
     metadata : the settings and selection, as the Parquet files record them.
@@ -417,7 +234,7 @@ class Result:
     def frames(self) -> pd.DataFrame:
         """The per-frame table: the columns and values of ``<stem>.tcpe.parquet`` (with
         segments, a row a frame and segment), the metadata dict in ``DataFrame.attrs``."""
-        return self._frame(self.products.frames_table())
+        return self._frame(products_frame_table(self.products))
 
     @cached_property
     def markers(self) -> pd.DataFrame:
@@ -428,7 +245,7 @@ class Result:
             raise ValueError(
                 "no poses were asked for: give segments, landmarks, joints or a static trial"
             )
-        return self._frame(self.products.markers_table())
+        return self._frame(products_markers_table(self.products))
 
     @cached_property
     def joints(self) -> pd.DataFrame:
@@ -436,7 +253,7 @@ class Result:
         values. Raises ValueError without joints."""
         if not self.products.joints:
             raise ValueError("no joints were asked for: give joints={'knee': 'thigh:shank'}")
-        return self._frame(self.products.joints_table())
+        return self._frame(products_joints_table(self.products))
 
     @cached_property
     def poses(self) -> pd.DataFrame:
@@ -578,8 +395,8 @@ class Result:
         for ``plots=False``, ``--triangles`` for ``triangles=True``; the static trial and the
         exports given to :func:`analyse`).
 
-        The file is read and analysed again by the same code as ``tcpe run``
-        (:func:`~tcpe_cli.run.process_file`), so the files are the command's.
+        Nothing is read or analysed again: the files are written from this Result by the
+        writers of ``tcpe run`` (:func:`~tcpe_cli.batching.work.save_products`).
 
         Parameters
         ----------
@@ -593,10 +410,7 @@ class Result:
 
         Raises
         ------
-        ValueError : the result was made from a Trial (or with a static Trial), not a file:
-            analyse the file's path to save (the outputs record the file's checksum), or write
-            ``result.frames`` yourself.
-        TcpeError : as ``tcpe run``.
+        OutputError : as ``tcpe run``, the outputs cannot be written.
 
         Examples
         --------
@@ -609,19 +423,14 @@ class Result:
         >>> [p.name for p in written]
         ['pendulum_trial1.tcpe.parquet', 'pendulum_trial1.tcpe-report.md', 'pendulum_trial1.tcpe-report.json']
         """
-        from .run import process_file
+        from .batching.work import save_products
 
-        if self._source is None:
-            raise ValueError(
-                "save needs a file source: this result was analysed from a Trial; call "
-                "tcpe_cli.analyse(path, static=path) on the files to save what 'tcpe run' "
-                "writes"
-            )
         options = replace(self._options, plots=plots, triangles=triangles)
-        _, report = process_file(self._source, folder, self.trial_result.settings, options)
+        _, report = save_products(self.products, folder, self.name, options)
         known = len(self.report.warnings or [])
+        where = f"{self._source}: " if self._source is not None else ""
         for w in (report.warnings or [])[known:]:  # what saving noticed (outputs removed)
-            warnings.warn(f"{self._source}: {w}", TcpeWarning, stacklevel=2)
+            warnings.warn(f"{where}{w}", TcpeWarning, stacklevel=2)
         settings = self.trial_result.settings
         names = list(self.segments) if settings.segments else None
         paths = output_paths(folder, self.name, names, bool(settings.joints))
@@ -639,21 +448,21 @@ def analyse(
     source: str | os.PathLike[str] | Trial,
     *,
     axis: MarkerSelection | None = None,
-    reference: MarkerSelection | None = _DEFAULT_REFERENCE,
+    reference: MarkerSelection | None = PAPER_REFERENCE,
     cluster: MarkerSelection | None = None,
     ref_frame: int | None = None,
-    threshold: float = 0.1,
-    min_group: int = 3,
-    deformable_strain: float = 0.1,
+    threshold: float = defaults.THRESHOLD,
+    min_group: int = defaults.MIN_GROUP,
+    deformable_strain: float = defaults.DEFORMABLE_STRAIN,
     segments: Mapping[str, Any] | None = None,
     static: str | os.PathLike[str] | Trial | None = None,
     static_frames: str | Sequence[int] | None = None,
     landmarks: Mapping[str, MarkerSelection] | None = None,
     joints: Mapping[str, str | Sequence[str]] | None = None,
-    pose_method: str = "combined",
+    pose_method: str = defaults.POSE_METHOD,
     export: Sequence[str] = (),
     threads: int | None = None,
-    parse_timeout: float = 60.0,
+    parse_timeout: float = defaults.PARSE_TIMEOUT,
 ) -> Result:
     """Analyse one trial as ``tcpe run`` does, without writing anything.
 
@@ -726,7 +535,8 @@ def analyse(
     >>> sorted(set(markers["kind"])), len(markers) == 8 * len(result.frames)
     (['landmark', 'marker'], True)
     """
-    from .run import RunOptions, poses_asked, trial_metadata, trial_products
+    from .batching.work import RunOptions
+    from .pipeline.products import plan_trial
 
     if isinstance(source, Trial):
         trial, path = source, None
@@ -737,37 +547,33 @@ def analyse(
     if static is not None and not isinstance(static, Trial):
         static_path = Path(static)
         static = read_trial(static_path, parse_timeout=parse_timeout)
-    settings = _settings(
-        trial.labels,
-        axis,
-        reference,
-        cluster,
-        ref_frame,
-        threshold,
-        min_group,
-        deformable_strain,
+    settings = Settings(
+        axis=axis,
+        reference=reference,
+        cluster=cluster,
+        ref_frame=ref_frame,
+        threshold=threshold,
+        min_group=min_group,
+        deformable_strain=deformable_strain,
         segments=segments,
         landmarks=landmarks,
         joints=joints,
         pose_method=pose_method,
         static_frames=static_frames,
-        landmark_labels=static.labels if static is not None else None,
     )
     options = RunOptions(
         parse_timeout=parse_timeout, threads=threads, static=static_path, export=tuple(export)
     )
-    analyses = prepare_segments(trial, settings, static=static)
-    poses = poses_asked(settings, static=static is not None, export=bool(options.export))
-    metadata = trial_metadata(
-        analyses,
-        static=static,
-        poses=poses,
-        source_sha256=sha256_of(path) if path is not None else None,
-        source_name=None,
-    )
-    results = [a.run(keep_tcpes=True, threads=threads) for a in analyses]
     name = path.stem if path is not None else (trial.source.stem if trial.source else "trial")
-    products = trial_products(results, metadata, name, poses=poses)
+    plan = plan_trial(
+        trial,
+        settings,
+        stem=name,
+        static=static,
+        export=bool(options.export),
+        source_sha256=sha256_of(path) if path is not None else None,
+    )
+    products = plan.products([a.run(keep_tcpes=True, threads=threads) for a in plan.analyses])
     report = trial_report(products.errors, name, warnings=products.errors.warnings)
     where = f"{path}: " if path is not None else ""
     read = len(trial.warnings)
@@ -776,19 +582,18 @@ def analyse(
     for seg in products.errors.segments or []:
         for w in seg.warnings:
             warnings.warn(f"{where}segment {seg.segment}: {w}", TcpeWarning, stacklevel=2)
-    saveable = path if static is None or static_path is not None else None  # files to redo
-    return Result(products, report, name, saveable, options)
+    return Result(products, report, name, path, options)
 
 
 def _trial_report(errors: TrialErrors, stem: str) -> Report:
-    """A trial's own report (its ``<stem>.tcpe-report.json``), as :func:`~tcpe_cli.run.
+    """A trial's own report (its ``<stem>.tcpe-report.json``), as :func:`~tcpe_cli.batching.work.
     process_file` makes it."""
     return trial_report(errors, stem, warnings=errors.warnings)
 
 
 class FailedTrial(NamedTuple):
-    """A trial of a batch that could not be processed: its file and the error's message (the
-    line ``tcpe batch`` prints after ``tcpe: error:``).
+    """A trial of a batch that could not be processed: its file, the error's message (naming
+    the file) and the error itself (its class and attributes, as the worker raised it).
 
     Examples
     --------
@@ -801,12 +606,13 @@ class FailedTrial(NamedTuple):
     ...         warnings.simplefilter("ignore", tcpe_cli.TcpeWarning)  # "1 of 1 files failed"
     ...         result = tcpe_cli.batch(folder, out=Path(folder) / "out", jobs=1)
     0
-    >>> [(path.name, "empty" in error) for path, error in result.failed]
-    [('empty.csv', True)]
+    >>> [(f.path.name, "empty" in f.error, type(f.exception).__name__) for f in result.failed]
+    [('empty.csv', True, 'InputFileError')]
     """
 
     path: Path
     error: str
+    exception: TcpeError
 
 
 @dataclass(frozen=True)
@@ -912,7 +718,9 @@ class BatchResult:
             for i in run.items
             if i.errors is not None
         ]
-        self.failed = [FailedTrial(i.path, i.error) for i in run.items if i.error is not None]
+        self.failed = [
+            FailedTrial(i.path, str(i.error), i.error) for i in run.items if i.error is not None
+        ]
         self.report = TableReport(run.report)
         pooled = run.report_path
         self.report_paths = [pooled, pooled.with_suffix(".json")]
@@ -938,22 +746,22 @@ def batch(
     scheduler: str | None = None,
     out: str | os.PathLike[str] | None = None,
     axis: MarkerSelection | None = None,
-    reference: MarkerSelection | None = _DEFAULT_REFERENCE,
+    reference: MarkerSelection | None = PAPER_REFERENCE,
     cluster: MarkerSelection | None = None,
     ref_frame: int | None = None,
-    threshold: float = 0.1,
-    min_group: int = 3,
-    deformable_strain: float = 0.1,
+    threshold: float = defaults.THRESHOLD,
+    min_group: int = defaults.MIN_GROUP,
+    deformable_strain: float = defaults.DEFORMABLE_STRAIN,
     segments: Mapping[str, Any] | None = None,
     static: str | os.PathLike[str] | None = None,
     static_frames: str | Sequence[int] | None = None,
     landmarks: Mapping[str, MarkerSelection] | None = None,
     joints: Mapping[str, str | Sequence[str]] | None = None,
-    pose_method: str = "combined",
+    pose_method: str = defaults.POSE_METHOD,
     export: Sequence[str] = (),
     plots: bool = False,
     triangles: bool = False,
-    parse_timeout: float = 60.0,
+    parse_timeout: float = defaults.PARSE_TIMEOUT,
     threads: int | None = None,
 ) -> BatchResult:
     """Analyse many trials with the same settings and pool them, as ``tcpe batch`` does.
@@ -991,7 +799,7 @@ def batch(
     InputFileError : no path exists, or no trial is found.
     SelectionError, SettingsError : settings that cannot be used at all (``jobs=0``...).
     OutputError : ``out`` cannot be written, or another batch is writing into it.
-    KeyboardInterrupt : :class:`~tcpe_cli.batching.BatchInterrupted`, on Ctrl-C (the running
+    KeyboardInterrupt : :class:`~tcpe_cli.batching.runner.BatchInterrupted`, on Ctrl-C (the running
         trials finish; a second Ctrl-C stops them) or SIGTERM, after the pooled report of the
         finished trials is written, marked partial; its ``batch_result`` is the BatchResult.
 
@@ -1026,20 +834,19 @@ def batch(
     >>> bool(table.loc["combined", "rmse"] < table.loc["all", "rmse"])
     True
     """
-    from .batching import BatchInterrupted, run_batch
-    from .run import RunOptions
+    from .batching.runner import BatchInterrupted, run_batch
+    from .batching.work import RunOptions
 
     if isinstance(paths, str | os.PathLike):
         paths = [paths]
-    settings = _settings(
-        None,
-        axis,
-        reference,
-        cluster,
-        ref_frame,
-        threshold,
-        min_group,
-        deformable_strain,
+    settings = Settings(
+        axis=axis,
+        reference=reference,
+        cluster=cluster,
+        ref_frame=ref_frame,
+        threshold=threshold,
+        min_group=min_group,
+        deformable_strain=deformable_strain,
         segments=segments,
         landmarks=landmarks,
         joints=joints,
@@ -1072,7 +879,7 @@ def batch(
                 warnings.warn(f"{item.path}: segment {seg.segment}: {w}", TcpeWarning, stacklevel=2)
     if result.failed:
         first = result.failed[0]
-        error = first.error if str(first.path) in first.error else f"{first.path}: {first.error}"
+        error = first.error
         warnings.warn(
             f"{len(result.failed)} of {len(result.failed) + len(result.trials)} files "
             f"failed (BatchResult.failed): {error}" + (" ..." if len(result.failed) > 1 else ""),

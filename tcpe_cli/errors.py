@@ -1,11 +1,12 @@
-"""The exceptions tcpe-cli raises.
+"""The exceptions and warnings tcpe-cli raises.
 
 The library raises; only :mod:`tcpe_cli.cli` turns an error into one line on stderr and an exit
 code. Each error also inherits the built-in it resembles, so callers that catch ``ValueError`` or
 ``OSError`` keep working::
 
-    TcpeError                         base of everything the tool raises on purpose
-    ├── InputFileError (ValueError)   a file that cannot be read as a trial; carries path and line
+    TcpeError                         base of everything the tool raises on purpose;
+    │                                 .message, .parameter, .path, .line
+    ├── InputFileError (ValueError)   a file that cannot be read as a trial
     │   ├── UnsupportedFormatError    a valid file of a kind the tool does not read (MIPS C3D, ...)
     │   ├── TruncatedFileError        a file shorter than the data it declares
     │   └── ParseFailedError          the C3D parser crashed or timed out on the file
@@ -13,30 +14,142 @@ code. Each error also inherits the built-in it resembles, so callers that catch 
     ├── SettingsError (ValueError)    settings that cannot be used (threshold, axis, ref frame...)
     └── OutputError (OSError)         outputs that cannot be written
 
-A frame that cannot be estimated is not an error: it is NaN in the results and counted. What a
-reader works around (blank units, renamed labels...) is an :class:`InputFileWarning` (a
-UserWarning), its text also kept in ``Trial.warnings``.
+    TcpeWarning (UserWarning)         base of everything the tool warns about
+    └── InputFileWarning              what a reader worked around in a file
+
+What an error concerns is data, not only text: the file (``path``, and ``line`` for text files)
+and the setting (``parameter``, a :class:`Parameter`). The message names a setting as the Python
+API does (``cluster=``, ``min_group=1``); the command line renders the same error with its
+options (``--cluster``, ``--min-group 1``): :func:`render`. Errors keep their class and
+attributes when pickled, so a batch worker's failure reaches the parent whole.
+
+A frame that cannot be estimated is not an error: it is NaN in the results and counted.
 """
 
 from __future__ import annotations
 
+import re
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 __all__ = [
     "InputFileError",
     "InputFileWarning",
     "OutputError",
+    "Parameter",
     "ParseFailedError",
     "SelectionError",
     "SettingsError",
     "TcpeError",
+    "TcpeWarning",
     "TruncatedFileError",
     "UnsupportedFormatError",
+    "mention",
+    "render",
 ]
+
+#: How a setting is written: as the Python API's parameter or as the command line's option.
+Style = Literal["python", "cli"]
+
+#: Python parameters whose command-line option is not ``--`` + the name with '-' for '_'.
+_FLAGS = {"segments": "--segment", "landmarks": "--landmark", "joints": "--joint"}
+#: A segment's own selections on the command line: ``--segment NAME``, ``--reference NAME``...
+_FIELD_FLAGS = {"markers": "--segment", "reference": "--reference", "landmarks": "--landmark"}
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A setting an error concerns, as the Python API names it.
+
+    Attributes
+    ----------
+    name : the Python parameter ('cluster', 'min_group', 'segments', 'landmarks', 'joints').
+    key : the entry of a mapping parameter: a segment's or a joint's name.
+    field : within a segment: 'markers', 'landmarks' or 'reference'.
+
+    Examples
+    --------
+    >>> from tcpe_cli.errors import Parameter
+    >>> p = Parameter("segments", "thigh", "reference")
+    >>> p.render("python"), p.render("cli")
+    ("segments['thigh']['reference']", '--reference thigh')
+    >>> Parameter("min_group").render("python"), Parameter("min_group").render("cli")
+    ('min_group', '--min-group')
+    """
+
+    name: str
+    key: str | None = None
+    field: str | None = None
+
+    def render(self, style: Style = "python") -> str:
+        """The setting as the Python API (``segments['thigh']``) or the command line
+        (``--segment thigh``) writes it."""
+        if style == "python":
+            text = self.name
+            text += "" if self.key is None else f"[{self.key!r}]"
+            return text + ("" if self.field is None else f"[{self.field!r}]")
+        if self.name == "segments" and self.key is not None:
+            return f"{_FIELD_FLAGS[self.field or 'markers']} {self.key}"
+        flag = _FLAGS.get(self.name, "--" + self.name.replace("_", "-"))
+        return flag if self.key is None else f"{flag} {self.key}"
+
+    def render_value(self, value: str, style: Style = "python") -> str:
+        """The setting with a value: ``min_group=1`` or ``--min-group 1`` (``'none'`` is
+        Python's None)."""
+        if style == "cli":
+            return f"{self.render('cli')} {value}"
+        shown = "None" if value.lower() == "none" else value
+        return f"{self.render('python')}={shown}"
+
+
+#: A setting named in a message, rendered for the door that shows it (:func:`mention`).
+_MENTION = re.compile(
+    "\u27e6([a-z_]+)(?:\\[([^\u27e7\\]]*)\\])?(?:\\.([a-z]+))?(?:=([^\u27e7]*))?\u27e7"
+)
+
+
+def mention(
+    name: str, value: object = None, *, key: str | None = None, field: str | None = None
+) -> str:
+    """A setting named inside a message, shown as the door that raised it names it.
+
+    ``f"use {mention('min_group', 1)}"`` reads "use min_group=1" from Python and "use
+    --min-group 1" on the command line.
+
+    Examples
+    --------
+    >>> from tcpe_cli.errors import SettingsError, mention, render
+    >>> error = SettingsError(f"no group: use {mention('min_group', 1)}")
+    >>> str(error), render(error, "cli")
+    ('no group: use min_group=1', 'no group: use --min-group 1')
+    """
+    text = "\u27e6" + name
+    text += "" if key is None else f"[{key}]"
+    text += "" if field is None else f".{field}"
+    text += "" if value is None else f"={value}"
+    return text + "\u27e7"
+
+
+def _mentions(text: str, style: Style) -> str:
+    def one(m: re.Match[str]) -> str:
+        parameter = Parameter(m.group(1), m.group(2), m.group(3))
+        if m.group(4) is None:
+            return parameter.render(style)
+        return parameter.render_value(m.group(4), style)
+
+    return _MENTION.sub(one, text)
 
 
 class TcpeError(Exception):
     """Base class of the errors tcpe-cli raises on purpose.
+
+    Parameters
+    ----------
+    message : what was expected, what was found; settings in it named by :func:`mention`.
+    parameter : the setting the error concerns, or None.
+    path : the file it concerns, or None.
+    line : the 1-based line of a text file, when known.
 
     Examples
     --------
@@ -47,8 +160,65 @@ class TcpeError(Exception):
     ...     tcpe_cli.read_trial("no_such_trial.c3d")
     ... except tcpe_cli.TcpeError as error:
     ...     print(f"{type(error).__name__}: {error}")
+    ...     print(error.path, error.parameter)
     InputFileError: no_such_trial.c3d: no such file
+    no_such_trial.c3d None
     """
+
+    def __init__(
+        self,
+        message: str,
+        parameter: Parameter | str | None = None,
+        path: str | Path | None = None,
+        line: int | None = None,
+    ):
+        self.message = message
+        self.parameter = Parameter(parameter) if isinstance(parameter, str) else parameter
+        self.path = Path(path) if path is not None else None
+        self.line = line
+        super().__init__(self.render("python"))
+
+    def render(self, style: Style = "python") -> str:
+        """The error in one line, naming its settings as the Python API or the command line
+        does: ``FILE[, line N]: SETTING: message``."""
+        where = ""
+        if self.path is not None:
+            where = f"{self.path}"
+            if self.line is not None:
+                where += f", line {self.line}"
+            where += ": "
+        what = ""
+        if self.parameter is not None:
+            what = self.parameter.render(style) + ("=" if style == "python" else "") + ": "
+            if style == "python" and self.parameter.key is not None:
+                what = self.parameter.render(style) + ": "
+        return where + what + _mentions(self.message, style)
+
+    def __str__(self) -> str:
+        return self.render("python")
+
+    def about(self, path: str | Path) -> TcpeError:
+        """The same error, concerning ``path`` where it named no file (a trial's settings
+        resolved without knowing where it came from)."""
+        if self.path is None:
+            self.path = Path(path)
+            self.args = (self.render("python"),)
+        return self
+
+    def __reduce__(self):  # keep class and attributes across processes (batch workers)
+        return (_rebuild, (type(self), self.message, self.parameter, self.path, self.line))
+
+
+def _rebuild(cls, message, parameter, path, line):
+    error = cls.__new__(cls)
+    TcpeError.__init__(error, message, parameter, path, line)
+    return error
+
+
+def render(error: TcpeError, style: Style = "python") -> str:
+    """An error's line as the Python API (``cluster=``) or the command line (``--cluster``)
+    names its settings (:meth:`TcpeError.render`)."""
+    return error.render(style)
 
 
 class InputFileError(TcpeError, ValueError):
@@ -71,22 +241,7 @@ class InputFileError(TcpeError, ValueError):
     """
 
     def __init__(self, message: str, path: str | Path | None = None, line: int | None = None):
-        self.message = message
-        self.path = Path(path) if path is not None else None
-        self.line = line
-        super().__init__(str(self))
-
-    def __str__(self) -> str:
-        where = ""
-        if self.path is not None:
-            where = f"{self.path}"
-            if self.line is not None:
-                where += f", line {self.line}"
-            where += ": "
-        return where + self.message
-
-    def __reduce__(self):  # keep path and line across process boundaries (batch workers)
-        return (type(self), (self.message, self.path, self.line))
+        super().__init__(message, None, path, line)
 
 
 class UnsupportedFormatError(InputFileError):
@@ -135,7 +290,9 @@ class SelectionError(TcpeError, ValueError):
     ...     tcpe_cli.analyse(path, cluster=[4, 5, 40])
     ... except tcpe_cli.SelectionError as error:
     ...     print(error)
-    --cluster: index 40 is out of range: this trial has markers 0-10 (0-based)
+    ...     print(error.parameter.render("cli"))
+    cluster=: index 40 is out of range: this trial has markers 0-10 (0-based)
+    --cluster
     """
 
 
@@ -149,23 +306,57 @@ class SettingsError(TcpeError, ValueError):
     ...     tcpe_cli.batch("sample_data", jobs=0)
     ... except tcpe_cli.SettingsError as error:
     ...     print(error)
-    --jobs must be at least 1, got 0
+    jobs=: must be at least 1, got 0
     """
 
 
 class OutputError(TcpeError, OSError):
     """Outputs that cannot be written.
 
+    Parameters
+    ----------
+    message : what went wrong.
+    path : the file or folder that could not be written.
+
     Examples
     --------
     >>> from tcpe_cli.errors import OutputError
-    >>> error = OutputError("results/trial1.tcpe.parquet: No space left on device")
-    >>> isinstance(error, OSError)
+    >>> error = OutputError("No space left on device", "results/trial1.tcpe.parquet")
+    >>> isinstance(error, OSError), str(error)
+    (True, 'results/trial1.tcpe.parquet: No space left on device')
+    """
+
+    def __init__(self, message: str, path: str | Path | None = None):
+        super().__init__(message, None, path)
+
+
+class TcpeWarning(UserWarning):
+    """Base class of everything tcpe-cli warns about: what the analysis notices and ``tcpe run``
+    prints as ``tcpe: warning: ...`` (a large share of frames without an estimate, a method not
+    available for the cluster, a reference that is not rigid...) and, as
+    :class:`InputFileWarning`, what a reader worked around. Filter it as any warning:
+    ``warnings.simplefilter("ignore", tcpe_cli.TcpeWarning)``.
+
+    Examples
+    --------
+    A cluster of 3 markers has one TCPE and no homogeneous fit (HD needs 4 markers):
+
+    >>> import warnings
+    >>> from pathlib import Path
+    >>> import tcpe_cli
+    >>> path = Path(tcpe_cli.__file__).parents[1] / "sample_data" / "pendulum_trial1.c3d"
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always", tcpe_cli.TcpeWarning)
+    ...     result = tcpe_cli.analyse(path, cluster="markers5-7", min_group=1)
+    >>> any("HD is not available" in str(w.message) for w in caught)
     True
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore", tcpe_cli.TcpeWarning)  # or silence them
+    ...     result = tcpe_cli.analyse(path, cluster="markers5-7", min_group=1)
     """
 
 
-class InputFileWarning(UserWarning):
+class InputFileWarning(TcpeWarning):
     """A reader worked around something in a file (blank units, renamed labels...).
 
     The warning reads ``FILE: message``; the message alone is kept in
@@ -175,7 +366,9 @@ class InputFileWarning(UserWarning):
     Examples
     --------
     >>> import warnings
-    >>> from tcpe_cli.errors import InputFileWarning
+    >>> from tcpe_cli.errors import InputFileWarning, TcpeWarning
+    >>> issubclass(InputFileWarning, TcpeWarning)
+    True
     >>> with warnings.catch_warnings():
     ...     warnings.simplefilter("ignore", InputFileWarning)  # the reader's notes, silenced
     ...     warnings.warn("trial.c3d: POINT:UNITS is blank: coordinates read as mm",

@@ -59,8 +59,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tcpe_cli.errors import OutputError
-from tcpe_cli.trial import Trial
+from .errors import OutputError
+from .trial import Trial
 
 __all__ = [
     "LABELS",
@@ -443,7 +443,7 @@ def write_sample_data(folder: str | Path, *, n_trials: int = 5) -> list[Path]:
     and E best, then dphi, all of them below the rigid-body and homogeneous-deformation fits and
     below the group of all TCPEs.
     """
-    from tcpe_cli.io import write_c3d, write_vicon_csv
+    from .io import write_c3d, write_vicon_csv
 
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():

@@ -15,7 +15,7 @@ import tcpe_cli
 from tcpe_cli.api import FailedTrial, TcpeWarning, TrialSummary
 from tcpe_cli.errors import InputFileError, SelectionError
 from tcpe_cli.output.parquet import METADATA_KEY
-from tcpe_cli.table1 import PAPER_TABLE1
+from tcpe_cli.pipeline.table1 import PAPER_TABLE1
 
 SAMPLE = Path(__file__).parents[1] / "sample_data"
 STEMS = [f"pendulum_trial{k}" for k in range(1, 6)]
@@ -161,12 +161,12 @@ def test_trial_warnings_are_tcpe_warnings_naming_the_file(trials, tmp_path):
 
 
 def test_the_package_attribute_batch_stays_the_function():
-    import tcpe_cli.batching  # the module that once had the name
+    import tcpe_cli.batching.runner  # the package whose name is near
 
     assert tcpe_cli.batch is tcpe_cli.api.batch and callable(tcpe_cli.batch)
     assert tcpe_cli.BatchResult is tcpe_cli.api.BatchResult
     code = (
-        "import tcpe_cli.batching, tcpe_cli\n"
+        "import tcpe_cli.batching.runner, tcpe_cli\n"
         "assert tcpe_cli.batch.__module__ == 'tcpe_cli.api', tcpe_cli.batch\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)

@@ -11,11 +11,11 @@ import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
-from tcpe_cli.batching import find_trials, run_batch
+from tcpe_cli.batching.runner import find_trials, run_batch
 from tcpe_cli.cli import app
 from tcpe_cli.errors import SettingsError
 from tcpe_cli.io import write_c3d, write_vicon_csv
-from tcpe_cli.pipeline import Settings
+from tcpe_cli.pipeline.settings import Settings
 from tcpe_cli.simulate import simulate_trial
 
 HAS_DASK = importlib.util.find_spec("distributed") is not None
@@ -179,7 +179,7 @@ def test_a_scheduler_address_of_the_wrong_form_is_one_line_and_exit_2(
 def test_a_value_error_from_dask_is_a_settings_error(monkeypatch):
     import dask.distributed
 
-    from tcpe_cli.distributed import run_on_dask
+    from tcpe_cli.batching.distributed import run_on_dask
 
     def refuse(address, timeout):
         raise ValueError(f"unknown address scheme in {address!r}")

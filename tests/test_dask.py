@@ -16,9 +16,9 @@ import pytest
 
 pytest.importorskip("dask.distributed")
 
-from tcpe_cli.batching import RunOptions, run_batch
+from tcpe_cli.batching.runner import RunOptions, run_batch
 from tcpe_cli.io import write_c3d
-from tcpe_cli.pipeline import Settings
+from tcpe_cli.pipeline.settings import Settings
 from tcpe_cli.simulate import simulate_trial
 
 BIN = Path(sys.executable).parent
@@ -165,7 +165,7 @@ def test_dask_is_imported_only_when_asked_for(trials, tmp_path):
     code = (
         "import sys\n"
         "from tcpe_cli.cli import app\n"
-        "from tcpe_cli.batching import run_batch\n"
+        "from tcpe_cli.batching.runner import run_batch\n"
         "from tcpe_cli.pipeline import Settings\n"
         f"run_batch([{str(trials)!r}], Settings(), out={str(tmp_path)!r}, jobs=1)\n"
         "print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')))\n"

@@ -20,8 +20,8 @@ import pytest
 
 from tcpe_cli.errors import OutputError
 from tcpe_cli.io import read_c3d, read_trial
-from tcpe_cli.io._common import unique_labels
 from tcpe_cli.io.c3d import write_c3d_arrays
+from tcpe_cli.io.common import unique_labels
 from tcpe_cli.output.c3d_export import MEASURED_SUFFIX, write_c3d_export
 from tcpe_cli.output.trc import write_trc
 

@@ -22,8 +22,9 @@ from tcpe_cli.output.figure_data import FigureSummary, summarise_trial
 from tcpe_cli.output.html import batch_html, trial_html, write_batch_html
 from tcpe_cli.output.paths import output_paths
 from tcpe_cli.output.report import table_markdown
-from tcpe_cli.pipeline import Settings, analyse_trial
-from tcpe_cli.table1 import pooled_report, table1, trial_errors
+from tcpe_cli.pipeline.analysis import analyse_trial
+from tcpe_cli.pipeline.settings import Settings
+from tcpe_cli.pipeline.table1 import pooled_report, table1, trial_errors
 from tcpe_cli.trial import Trial
 
 matplotlib = pytest.importorskip("matplotlib")  # the 'plots' extra
@@ -190,7 +191,7 @@ def test_selection_chart_top_40(with_reference, without_reference):
 
 
 def test_long_marker_names_are_shortened_but_told_apart(with_reference):
-    from tcpe_cli.pipeline import tcpe_names
+    from tcpe_cli.pipeline.naming import tcpe_names
 
     tr, report = with_reference
     trial = dataclasses.replace(
@@ -318,7 +319,7 @@ def _python(code: str, *args: str) -> subprocess.CompletedProcess:
 
 def test_command_line_does_not_import_matplotlib():
     proc = _python(
-        "import sys, json, tcpe_cli, tcpe_cli.cli, tcpe_cli.batching, tcpe_cli.output.html, "
+        "import sys, json, tcpe_cli, tcpe_cli.cli, tcpe_cli.batching.runner, tcpe_cli.output.html, "
         "tcpe_cli.output.report\n"
         "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib')))"
     )
@@ -338,7 +339,7 @@ def trial_csv(tmp_path_factory) -> Path:
 def test_plots_off_does_not_import_matplotlib(tmp_path, trial_csv):
     proc = _python(
         "import sys, json\n"
-        "from tcpe_cli.run import RunOptions, process_file\n"
+        "from tcpe_cli.batching.work import RunOptions, process_file\n"
         "from tcpe_cli.pipeline import Settings\n"
         "process_file(sys.argv[1], sys.argv[2], Settings(), RunOptions(plots=False))\n"
         "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib')))",
@@ -352,7 +353,7 @@ def test_plots_off_does_not_import_matplotlib(tmp_path, trial_csv):
 
 
 def test_process_file_with_plots(tmp_path, trial_csv):
-    from tcpe_cli.run import RunOptions, process_file
+    from tcpe_cli.batching.work import RunOptions, process_file
 
     _, report = process_file(trial_csv, tmp_path, Settings(), RunOptions(plots=True))
     assert report.trial == "pendulum"
@@ -605,8 +606,8 @@ def test_long_lines_are_drawn_in_pieces():
 
 
 def test_process_file_keeps_no_per_tcpe_array(tmp_path, trial_csv, monkeypatch):
-    from tcpe_cli.pipeline import Analysis
-    from tcpe_cli.run import RunOptions, process_file
+    from tcpe_cli.batching.work import RunOptions, process_file
+    from tcpe_cli.pipeline.analysis import Analysis
 
     calls, run = [], Analysis.run
 

@@ -31,12 +31,12 @@ import pytest
 from scipy.spatial.transform import Rotation
 from typer.testing import CliRunner
 
+from tcpe_cli.batching.work import RunOptions, process_file
 from tcpe_cli.cli import app
 from tcpe_cli.engine import METHODS
 from tcpe_cli.io import read_trial
 from tcpe_cli.io.c3d import write_c3d_arrays
-from tcpe_cli.pipeline import Joint, Segment, Settings
-from tcpe_cli.run import RunOptions, process_file
+from tcpe_cli.pipeline.settings import Joint, Segment, Settings
 
 DATA = Path(__file__).parent / "data"
 LHIP = DATA / "FunctionalLHip_first120.c3d"
@@ -1097,7 +1097,7 @@ def test_one_segment_writes_its_triangles_and_the_joint_line_follows_the_pose_me
 
 
 def test_a_landmark_takes_its_segments_subject_prefix():
-    from tcpe_cli.bodies import SegmentPoints, export_points
+    from tcpe_cli.pipeline.bodies import SegmentPoints, export_points
     from tcpe_cli.trial import Trial
 
     xyz_ = np.zeros((2, 4, 3))

@@ -20,9 +20,9 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from tcpe_cli.batching.locks import LOCK_NAME, folder_lock
 from tcpe_cli.cli import app
 from tcpe_cli.io import write_c3d
-from tcpe_cli.locks import LOCK_NAME, folder_lock
 from tcpe_cli.simulate import simulate_trial
 from tcpe_cli.trial import Trial
 
@@ -335,8 +335,8 @@ def die_on(key: str) -> str:
 
 def test_a_worker_that_dies_fails_its_own_task_only():
     """(ProcessPoolExecutor failed every remaining task with BrokenProcessPool.)"""
-    from tcpe_cli.batching import _mp_context
-    from tcpe_cli.pool import run_in_workers
+    from tcpe_cli.batching.pool import run_in_workers
+    from tcpe_cli.batching.runner import _mp_context
 
     results = {}
     run = run_in_workers(

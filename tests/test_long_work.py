@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from tcpe_cli.batching.work import RunOptions, process_file
 from tcpe_cli.cli import app
 from tcpe_cli.engine import EngineSettings, analyse_cluster, cost
 from tcpe_cli.io import write_c3d
-from tcpe_cli.pipeline import Settings
-from tcpe_cli.process import available_cores
-from tcpe_cli.run import RunOptions, process_file
+from tcpe_cli.pipeline.settings import Settings
 from tcpe_cli.simulate import simulate_trial
+from tcpe_cli.system.process import available_cores
 
 
 @pytest.fixture(scope="module")

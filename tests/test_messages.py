@@ -21,7 +21,7 @@ from tcpe_cli.cli import app
 from tcpe_cli.errors import InputFileError, SelectionError
 from tcpe_cli.io import InputFileWarning, read_trial
 from tcpe_cli.io.c3d import write_c3d_arrays
-from tcpe_cli.selection import parse_axis
+from tcpe_cli.pipeline.labels import parse_axis
 from tcpe_cli.simulate import simulate_trial
 
 DATA = Path(__file__).parent / "data"

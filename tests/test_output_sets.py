@@ -212,7 +212,7 @@ def test_a_ctrl_c_while_the_set_moves_waits_until_it_has_moved(tmp_path, monkeyp
     import os
     import signal
 
-    from tcpe_cli import files
+    from tcpe_cli.system import files
 
     real = os.replace
     calls = []
@@ -240,7 +240,8 @@ def test_a_signal_during_the_move_leaves_a_complete_trial_its_caller_can_report(
     import os
     import signal
 
-    from tcpe_cli import files, run
+    from tcpe_cli import run
+    from tcpe_cli.system import files
 
     real = os.replace
 

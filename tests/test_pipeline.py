@@ -11,8 +11,10 @@ from tcpe_cli.engine import METHODS
 from tcpe_cli.errors import SelectionError, SettingsError
 from tcpe_cli.output.parquet import METADATA_KEY, TriangleTableWriter, frame_table, write_frames
 from tcpe_cli.output.report import report_markdown
-from tcpe_cli.pipeline import Settings, analyse_trial, select
-from tcpe_cli.table1 import ReportKind, pooled_report, table1, trial_errors
+from tcpe_cli.pipeline.analysis import analyse_trial
+from tcpe_cli.pipeline.selection import select
+from tcpe_cli.pipeline.settings import Settings
+from tcpe_cli.pipeline.table1 import ReportKind, pooled_report, table1, trial_errors
 from tcpe_cli.trial import Trial
 
 FRAME_COLUMNS = (

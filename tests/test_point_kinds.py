@@ -17,8 +17,9 @@ from tcpe_cli.cli import app
 from tcpe_cli.errors import InputFileError, SelectionError
 from tcpe_cli.io import read_trial, write_c3d
 from tcpe_cli.io.c3d import write_c3d_arrays
-from tcpe_cli.pipeline import Settings, prepare
-from tcpe_cli.selection import parse_axis, parse_selection
+from tcpe_cli.pipeline.analysis import prepare
+from tcpe_cli.pipeline.labels import parse_axis, parse_selection
+from tcpe_cli.pipeline.settings import Settings
 from tcpe_cli.simulate import simulate_trial
 from tcpe_cli.trial import Trial
 

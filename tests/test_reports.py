@@ -25,19 +25,13 @@ from tcpe_cli.output.report import (
     summary_line,
     table_markdown,
 )
-from tcpe_cli.pipeline import (
-    RIGID_SPREAD_MM,
-    Settings,
-    analyse_trial,
-    prepare,
-    reference_rigidity,
-    select,
-    split_tcpe_name,
-    tcpe_name,
-    tcpe_names,
-)
+from tcpe_cli.pipeline.analysis import analyse_trial, prepare
+from tcpe_cli.pipeline.diagnostics import RIGID_SPREAD_MM, reference_rigidity
+from tcpe_cli.pipeline.naming import split_tcpe_name, tcpe_name, tcpe_names
+from tcpe_cli.pipeline.selection import select
+from tcpe_cli.pipeline.settings import Settings
+from tcpe_cli.pipeline.table1 import TABLE_METHODS, ReportKind, pooled_report, table1, trial_errors
 from tcpe_cli.simulate import simulate_trial
-from tcpe_cli.table1 import TABLE_METHODS, ReportKind, pooled_report, table1, trial_errors
 from tcpe_cli.trial import Trial
 
 DATA = Path(__file__).parent / "data"
@@ -285,7 +279,7 @@ def test_typing_the_default_reference_on_the_command_line_names_it(tmp_path):
 )
 def test_rigid_references_pass_with_a_margin(path, markers):
     trial = simulate_trial(1, n_cycles=1) if path is None else read_trial(path)
-    from tcpe_cli.selection import parse_selection
+    from tcpe_cli.pipeline.labels import parse_selection
 
     rigidity = reference_rigidity(trial, parse_selection(markers, trial.labels))
     assert rigidity.rigid and rigidity.spread < 0.6 * rigidity.limit

@@ -5,8 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from tcpe_cli.batching import run_batch
-from tcpe_cli.pipeline import Settings
+from tcpe_cli.batching.runner import run_batch
+from tcpe_cli.pipeline.settings import Settings
 
 SAMPLE = Path(__file__).resolve().parents[1] / "sample_data"
 

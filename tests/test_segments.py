@@ -14,23 +14,21 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from tcpe_cli.engine import analyse_cluster
+from tcpe_cli.engine.poses import translation
 from tcpe_cli.engine.rotations import matrix_from_quat, quat_from_matrix
 from tcpe_cli.errors import SelectionError, SettingsError
 from tcpe_cli.io import read_trial
-from tcpe_cli.pipeline import Settings, prepare
-from tcpe_cli.segments import (
+from tcpe_cli.kinematics.joints import cardan_angles, joint_rotation
+from tcpe_cli.kinematics.poses import (
     artefact_distance,
-    cardan_angles,
     geodesic_angle,
-    joint_rotation,
-    parse_frame_range,
     pose_errors,
     reconstruct,
     rms_and_max,
-    static_frames,
-    static_reference,
-    translation,
 )
+from tcpe_cli.pipeline.analysis import prepare
+from tcpe_cli.pipeline.settings import Settings, parse_frame_range
+from tcpe_cli.pipeline.static import static_frames, static_reference
 from tcpe_cli.trial import Trial
 
 DATA = Path(__file__).parent / "data"

@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tcpe_cli.errors import SelectionError
-from tcpe_cli.selection import parse_axis, parse_selection
+from tcpe_cli.pipeline.labels import parse_axis, parse_selection
 
 LABELS = ("Pend:AX1", "Pend:AX2", "Pend:ROD1", "Pend:ROD2", "Soft:S1", "Soft:S2", "Soft:S3")
 
@@ -92,7 +92,7 @@ def test_a_prefix_names_its_subject():
     with pytest.raises(SelectionError, match="its subject prefix is not the file's"):
         parse_selection("Foo:ARMl", labels)
     # a static of another session's subject name is matched by the bare names of the trial's
-    from tcpe_cli.segments import static_reference
+    from tcpe_cli.pipeline.static import static_reference
     from tcpe_cli.trial import Trial
 
     static = Trial(("S2:A", "S2:B"), np.arange(6.0).reshape(1, 2, 3), 100.0)

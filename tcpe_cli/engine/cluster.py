@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from ..process import available_cores
+from ..system.process import available_cores
 from .groups import normalise, relative_rotation_norms, select_group
 from .lsq import cluster_fits
 from .poses import group_vertices, translation, translations
@@ -166,8 +166,8 @@ class ClusterResult:
     E_max: dict[str, np.ndarray]
     dphi_max: dict[str, np.ndarray]
     converged: np.ndarray
-    HD_conditioning: np.ndarray | None = None
-    translations: dict[str, np.ndarray] | None = None
+    HD_conditioning: np.ndarray
+    translations: dict[str, np.ndarray]
     valid: np.ndarray | None = None
     E_norm: np.ndarray | None = None
     phi: np.ndarray | None = None

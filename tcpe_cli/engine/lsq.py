@@ -200,8 +200,8 @@ def _nearest_rotations(
     """The quaternions (n, 4) of the rotations nearest each (3, 3, n) matrix, NaN where not
     valid; all solved in one call (their frames side by side), which halves the passes.
     ``gram_eig``: each matrix's ``gram_eigvals_cf``, or None to compute it here."""
-    gram_eig = [gram_eigvals_cf(m) if e is None else e for m, e in zip(matrices, gram_eig)]
-    q = nearest_rotation_quat_cf(np.concatenate(matrices, -1), np.concatenate(gram_eig, -1))
+    eig = [gram_eigvals_cf(m) if e is None else e for m, e in zip(matrices, gram_eig)]
+    q = nearest_rotation_quat_cf(np.concatenate(matrices, -1), np.concatenate(eig, -1))
     parts = np.split(q, np.cumsum([m.shape[-1] for m in matrices])[:-1], axis=-1)
     return [np.where(ok, part, np.nan).T for part, ok in zip(parts, valid)]
 
@@ -265,6 +265,7 @@ def cluster_fits(
     A, A_eig, rb_valid = cluster.rb()
     matrices, eig, valid, names = [F, A], [None, A_eig], [hd_valid, rb_valid], ["HD", "RB"]
     if true_points is not None:
+        assert true_reference is not None, "true_points come with their true_reference"
         A_true, true_eig, true_valid = _Moments(true_points, true_reference).rb()
         matrices.append(A_true)
         eig.append(true_eig)

@@ -14,6 +14,8 @@ References
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
 __all__ = ["group_vertices", "translation", "translations"]
@@ -107,7 +109,7 @@ def translations(
     points: np.ndarray,
     reference: np.ndarray,
     quaternions: dict[str, np.ndarray],
-    used: dict[str, np.ndarray | None],
+    used: Mapping[str, np.ndarray | None],
 ) -> dict[str, np.ndarray]:
     """:func:`translation` of several rotations of one cluster at once: the points with their
     gaps zeroed are made once for all, and where two estimates count the same markers (the

@@ -232,8 +232,8 @@ def kinematics_cf(x: np.ndarray, X: np.ndarray, triangles: np.ndarray) -> dict[s
 def _kinematics(v: list[np.ndarray], V: list[np.ndarray]) -> dict[str, np.ndarray]:
     """``kinematics_cf`` of triangles given by their vertices, present v and reference V, each
     three (3, ...) arrays (broadcasting)."""
-    cur = _plane_frames(*v)
-    ref = _plane_frames(*V)
+    cur = _plane_frames(v[0], v[1], v[2])
+    ref = _plane_frames(V[0], V[1], V[2])
     valid = cur["valid"] & ref["valid"]
     with np.errstate(divide="ignore", invalid="ignore"):
         # f = P Q^-1 with P, Q the upper-triangular coordinate matrices of the two triangles

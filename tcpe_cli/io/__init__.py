@@ -13,8 +13,8 @@ from typing import Self
 
 from ..errors import InputFileError, TcpeError
 from ..trial import Trial
-from ._common import InputFileWarning, check_input_file
 from .c3d import C3DReading, read_c3d, write_c3d
+from .common import InputFileWarning, check_input_file
 from .vicon_csv import read_vicon_csv, write_vicon_csv
 
 __all__ = [

@@ -43,10 +43,11 @@ except ImportError:  # Windows: no flock; its folders are left to the system's c
     fcntl = None  # type: ignore[assignment]
 
 from ..errors import InputFileError, OutputError, ParseFailedError, SettingsError
-from ..files import atomic_path
+from ..system.files import atomic_path
 from ..trial import POINT_KINDS, Trial
 from . import _c3d_worker
-from ._common import (
+from .c3d_header import C3DLayout, read_c3d_layout
+from .common import (
     UNIT_TO_MM,
     check_input_file,
     check_writable_points,
@@ -54,7 +55,6 @@ from ._common import (
     point_array,
     unique_labels,
 )
-from .c3d_header import C3DLayout, read_c3d_layout
 
 __all__ = ["read_c3d", "write_c3d", "write_c3d_arrays"]
 
@@ -373,8 +373,9 @@ def _trial_from_raw(raw: dict[str, np.ndarray], layout: C3DLayout, path: Path) -
         notice(f"POINT:LABELS: {message}", notes, path)
     kinds = point_kinds(names, raw["kinds"])
     markers = [i for i, kind in enumerate(kinds) if kind is None or kind == _MODELLED]
-    if not markers:
-        found = ", ".join(f"{kinds.count(k)} {k} (POINT:{k.upper()})" for k in dict.fromkeys(kinds))
+    if not markers:  # so no kind is None
+        named = dict.fromkeys(k for k in kinds if k is not None)
+        found = ", ".join(f"{kinds.count(k)} {k} (POINT:{k.upper()})" for k in named)
         raise InputFileError(f"expected markers, found none: the file's points are {found}", path)
     other_points = {
         kind: tuple(label for label, k in zip(labels, kinds) if k == kind) for kind in POINT_KINDS

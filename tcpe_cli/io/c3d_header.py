@@ -297,8 +297,9 @@ def _frame_count(params: dict[str, tuple[float, ...]], first: int, last: int, pa
     """
     start, end = params.get("TRIAL:ACTUAL_START_FIELD"), params.get("TRIAL:ACTUAL_END_FIELD")
     words = [_whole(start, 0), _whole(start, 1), _whole(end, 0), _whole(end, 1)]
-    if None not in words:
-        low_first, high_first, low_last, high_last = (w % 0x10000 for w in words)
+    found = [w for w in words if w is not None]
+    if len(found) == len(words):
+        low_first, high_first, low_last, high_last = (w % 0x10000 for w in found)
         long_frames = (low_last | high_last << 16) - (low_first | high_first << 16) + 1
         if long_frames > _MAX_EZC3D_FRAMES:
             raise UnsupportedFormatError(

@@ -46,9 +46,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputFileError, OutputError
-from ..files import atomic_path
+from ..system.files import atomic_path
 from ..trial import POINT_KINDS, Trial
-from ._common import (
+from .common import (
     UNIT_TO_MM,
     check_input_file,
     check_writable_points,

@@ -70,9 +70,9 @@ import ezc3d
 import numpy as np
 
 from ..errors import InputFileError, OutputError
-from ..files import atomic_path
-from ..io._common import UNIT_TO_MM, check_writable_points, point_array, unique_labels
 from ..io.c3d_header import read_c3d_layout
+from ..io.common import UNIT_TO_MM, check_writable_points, point_array, unique_labels
+from ..system.files import atomic_path
 
 __all__ = ["GROUP", "MEASURED_SUFFIX", "ParameterValue", "write_c3d_export"]
 
@@ -227,13 +227,22 @@ def write_c3d_export(
 class _Points:
     """The points of the export as ezc3d takes them, with the trial's name for each."""
 
-    def __init__(self, names, trial_labels, xyz, residuals, masks, descriptions, factor):
-        self.names: list[str] = names  # as the file spells them
+    def __init__(
+        self,
+        names: list[str],
+        trial_labels: Sequence[str],
+        xyz: np.ndarray,
+        residuals: np.ndarray,
+        masks: np.ndarray,
+        descriptions: list[str],
+        factor: float,
+    ) -> None:
+        self.names = names  # as the file spells them
         self.index = {label: i for i, label in enumerate(trial_labels)}
-        self.xyz: np.ndarray = xyz  # (3, n_points, n_frames), the file's units
-        self.residuals: np.ndarray = residuals  # (n_points, n_frames)
-        self.masks: np.ndarray = masks  # (7, n_points, n_frames) bool
-        self.descriptions: list[str] = descriptions
+        self.xyz = xyz  # (3, n_points, n_frames), the file's units
+        self.residuals = residuals  # (n_points, n_frames)
+        self.masks = masks  # (7, n_points, n_frames) bool
+        self.descriptions = descriptions
         self.factor = factor  # mm per unit of the file
 
     @classmethod
@@ -451,10 +460,11 @@ def _parameter(value: ParameterValue, where: str) -> dict[str, Any]:
             raise OutputError(
                 f"{where}: expected at most {_MAX_ENTRIES} entries, found {len(items)}"
             )
-        if all(isinstance(item, str) for item in items):
-            if any(len(item.encode()) > _MAX_ENTRIES for item in items):
+        texts = [item for item in items if isinstance(item, str)]
+        if len(texts) == len(items):
+            if any(len(item.encode()) > _MAX_ENTRIES for item in texts):
                 raise OutputError(f"{where}: expected entries of at most 255 bytes")
-            return _entry(_CHAR, [item or " " for item in items] or [" "])
+            return _entry(_CHAR, [item or " " for item in texts] or [" "])
         if all(isinstance(item, numbers.Real) for item in items):
             return _number_entry(items, where)
     raise OutputError(
@@ -489,7 +499,9 @@ def _description(group: Mapping, name: str) -> str:
 
 def _pieces(text: str) -> list[str]:
     """`text` cut into entries of at most 255 bytes (UTF-8), never inside a character."""
-    pieces, current, size = [], [], 0
+    pieces: list[str] = []
+    current: list[str] = []
+    size = 0
     for char in text:
         n = len(char.encode())
         if size + n > _MAX_ENTRIES:
@@ -521,7 +533,9 @@ def _point_scale(c3d) -> float:
     """POINT:SCALE as the export writes it: negative (float data), the input's magnitude (the
     residuals' unit); -1 where the input has none."""
     point = c3d["parameters"]["POINT"]
-    values = np.asarray(point["SCALE"]["value"], dtype=np.float64) if "SCALE" in point else []
+    values: np.ndarray | list[float] = (
+        np.asarray(point["SCALE"]["value"], dtype=np.float64) if "SCALE" in point else []
+    )
     scale = abs(float(values[0])) if len(values) and np.isfinite(values[0]) else 0.0
     return -scale if scale > 0 else -1.0
 

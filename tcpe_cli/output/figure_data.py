@@ -29,7 +29,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from ..engine import ClusterResult
-    from ..pipeline import TrialResult
+    from ..pipeline.analysis import TrialResult
 
 __all__ = [
     "MAX_LINE_POINTS",

@@ -29,8 +29,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..files import atomic_path, write_text_atomic
-from ..pipeline import tcpe_name
+from ..pipeline.naming import tcpe_name
+from ..system.files import atomic_path, write_text_atomic
 from .figure_data import (
     MAX_LINE_POINTS,
     MAX_TCPE_LINES,
@@ -45,9 +45,9 @@ from .figure_data import (
 from .html import trial_html
 
 if TYPE_CHECKING:
-    from ..bodies import JointResult
-    from ..pipeline import TrialResult
-    from ..table1 import Report
+    from ..pipeline.analysis import TrialResult
+    from ..pipeline.bodies import JointResult
+    from ..pipeline.table1 import Report
     from .paths import OutputPaths
 
 __all__ = [
@@ -166,13 +166,14 @@ def _png(fig: Figure) -> bytes:
 
 def write_segment_figures(
     trs: Sequence[TrialResult],
-    data: Sequence[FigureData],
+    data: Sequence[FigureData | None],
     joints: Sequence[JointResult],
     report: Report,
     paths: OutputPaths,
 ) -> None:
     """Write the figures of a trial of several segments, each segment's four named
     ``<segment>-<figure>``, the joints' angles (``joints``), and its HTML report, atomically.
+    ``data`` holds each segment's FigureData, or None, as :func:`write_trial_figures` takes it.
 
     Every figure is rendered in memory before the first file is written."""
     pngs = {}
@@ -525,7 +526,7 @@ def _draw_selection(fig: Figure, tr: TrialResult, data: FigureData, name: str) -
     ax.set_xlim(0, 122)  # room for the counts right of a full bar
     ax.set_xticks(np.arange(0, 101, 20))
     n_valid, n_in = data.n_valid, data.n_in_combined
-    for yi, k, v in zip(y, shown, values):
+    for yi, (k, v) in enumerate(zip(shown, values)):  # yi: the bar's y
         text = "never valid" if n_valid[k] == 0 else f"{n_in[k]} of {n_valid[k]} frames"
         ax.text(v + 0.6, yi, text, va="center", fontsize=7, color="0.25")
     ax.set_xlabel("frames in the combined group [% of the frames where the TCPE was valid]")

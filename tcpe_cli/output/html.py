@@ -13,8 +13,8 @@ from html import escape
 from pathlib import Path
 from urllib.parse import quote
 
-from ..files import write_text_atomic
-from ..table1 import TABLE_METHODS, Report, ReportKind
+from ..pipeline.table1 import TABLE_METHODS, Report, ReportKind
+from ..system.files import write_text_atomic
 from .report import (
     NOT_AVAILABLE,
     WITHOUT_WORDS,
@@ -116,6 +116,7 @@ def table1_html(report: Report) -> str:
     """Table 1 as an HTML table: the cells of ``table_markdown(report)``, formatted the same way."""
     methods = report.methods
     if report.kind is ReportKind.EMPTY:  # an empty batch, or one whose every file failed
+        assert report.note is not None  # every report without errors has its note
         return f'<p class="note">{escape(report.note)}.</p>'
     na = NOT_AVAILABLE
     if report.kind is ReportKind.ANGLES:
@@ -378,7 +379,7 @@ def batch_html(pooled_report: Report, trial_pages: list[tuple[str, str | None]])
 
     Parameters
     ----------
-    pooled_report : from :func:`tcpe_cli.table1.pooled_report`.
+    pooled_report : from :func:`tcpe_cli.pipeline.table1.pooled_report`.
     trial_pages : (trial name, href of its page or None) per trial. The href is a relative path
         with '/' separators from the batch page's folder to the trial's page (not yet
         URL-encoded: it is percent-encoded here); a trial without a page is listed without a

@@ -8,18 +8,19 @@ import json
 from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
-from typing import TYPE_CHECKING, ClassVar, Self
+from typing import TYPE_CHECKING, ClassVar, Literal, Self
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..engine import METHODS, ClusterResult
-from ..files import atomic_path
-from ..pipeline import TrialResult
+from ..pipeline.analysis import TrialResult
+from ..system.files import atomic_path
 
 if TYPE_CHECKING:
-    from ..bodies import JointResult, SegmentPoints
+    from ..pipeline.bodies import JointResult, SegmentPoints
+    from ..pipeline.products import TrialProducts
 
 __all__ = [
     "DEFORMABLE_UNRELIABLE_KEY",
@@ -28,6 +29,9 @@ __all__ = [
     "frame_table",
     "joints_table",
     "markers_table",
+    "products_frame_table",
+    "products_joints_table",
+    "products_markers_table",
     "segments_frame_table",
     "write_frames",
     "write_table",
@@ -124,9 +128,8 @@ def frame_table(tr: TrialResult, metadata: dict | None = None) -> pa.Table:
         q = r.quaternions.get(m, np.full((n, 4), np.nan))
         for k, c in enumerate("wxyz"):
             cols[f"q_{m}_{c}"] = q[:, k]
-    translations = r.translations or {}
     for m in METHODS:
-        t = translations.get(m, np.full((n, 3), np.nan))
+        t = r.translations.get(m, np.full((n, 3), np.nan))
         for k, c in enumerate("xyz"):
             cols[f"t_{m}_{c}"] = t[:, k]
     cols["E_max_all"] = r.E_max["all"]
@@ -328,6 +331,9 @@ class TriangleTableWriter:
 
     def write(self, chunk: ClusterResult) -> None:
         """Queue one chunk's rows (frame-major, TCPEs in the engine's order)."""
+        # the analysis gives the chunks it streams here their per-TCPE arrays (chunk_tcpes)
+        assert chunk.valid is not None, "a chunk without its per-TCPE arrays"
+        assert self._thread is not None and self._writer is not None, "write outside the block"
         n_frames, n_tcpes = chunk.valid.shape
         frames = self.first_frame + np.arange(chunk.start, chunk.stop, dtype=np.int64)
         index = _arrow(np.tile(np.arange(n_tcpes, dtype=np.int32), n_frames))
@@ -346,7 +352,8 @@ class TriangleTableWriter:
             pending, self._pending = self._pending, None
             pending.result()
 
-    def __exit__(self, exc_type, exc, tb) -> bool:
+    def __exit__(self, exc_type, exc, tb) -> Literal[False]:
+        assert self._thread is not None and self._writer is not None  # set by __enter__
         try:
             try:
                 self._wait()
@@ -360,3 +367,33 @@ class TriangleTableWriter:
             return False
         self._atomic.__exit__(exc_type, exc, tb)
         return False
+
+
+def products_frame_table(products: TrialProducts) -> pa.Table:
+    """``<stem>.tcpe.parquet`` of a trial's products: one row a frame (and segment)."""
+    if not products.segmented:
+        return frame_table(products.results[0], products.metadata)
+    # a column's metadata is one for all segments: each one's flag is its own
+    metadata = {
+        **products.metadata,
+        "segments": {
+            name: {**described, "deformable_unreliable": tr.deformable_unreliable}
+            for (name, described), tr in zip(
+                products.metadata["segments"].items(), products.results
+            )
+        },
+    }
+    return segments_frame_table(products.results, metadata)
+
+
+def products_markers_table(products: TrialProducts) -> pa.Table:
+    """``<stem>.tcpe-markers.parquet`` of a trial's products: one row a frame and point."""
+    trial = products.results[0].trial
+    assert products.points is not None, "no markers table where no pose was asked for"
+    return markers_table(products.points, trial.frames, trial.times, products.metadata)
+
+
+def products_joints_table(products: TrialProducts) -> pa.Table:
+    """``<stem>.tcpe-joints.parquet`` of a trial's products: one row a frame, joint and method."""
+    trial = products.results[0].trial
+    return joints_table(products.joints, trial.frames, trial.times, products.metadata)

@@ -1,5 +1,5 @@
 """Table 1 rendered: Markdown and JSON reports of a trial or a pooled batch, and the paper's
-Table 1 beside a pooled one. The numbers come from :mod:`tcpe_cli.table1`."""
+Table 1 beside a pooled one. The numbers come from :mod:`tcpe_cli.pipeline.table1`."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..files import write_text_atomic
-from ..table1 import PAPER_TABLE1, TABLE_METHODS, Report, ReportKind
+from ..pipeline.table1 import PAPER_TABLE1, TABLE_METHODS, Report, ReportKind
+from ..system.files import write_text_atomic
 
 __all__ = [
     "NOT_AVAILABLE",

@@ -38,8 +38,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import OutputError
-from ..files import atomic_path
-from ..io._common import UNIT_TO_MM, check_writable_points, point_array
+from ..io.common import UNIT_TO_MM, check_writable_points, point_array
+from ..system.files import atomic_path
 
 __all__ = ["write_trc"]
 

@@ -14,12 +14,16 @@ import traceback
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from . import __version__
-from .errors import SelectionError, SettingsError, TcpeError
+from .. import __version__
+from ..errors import SelectionError, SettingsError, TcpeError
+from ..pipeline import defaults
+
+if TYPE_CHECKING:
+    from ..pipeline.settings import Markers, Settings
 
 #: The exit status of each error class, the first that matches: wrong usage (a selection or
 #: setting that does not fit) is 2; a file that cannot be read or written is 1.
@@ -45,7 +49,7 @@ class _Commands(typer.core.TyperGroup):
         except TcpeError as exc:
             if _state["debug"]:
                 traceback.print_exception(exc, file=sys.stderr)
-            typer.echo(f"tcpe: error: {exc}", err=True)
+            typer.echo(f"tcpe: error: {exc.render('cli')}", err=True)
             raise typer.Exit(exit_status(exc)) from None
 
 
@@ -76,7 +80,7 @@ def main(
     ] = False,
 ) -> None:
     _state["debug"] = debug
-    from .process import exit_on_sigterm
+    from ..system.process import exit_on_sigterm
 
     exit_on_sigterm()  # a killed run removes what it was writing, as Ctrl-C does
     _file_warnings_as_lines()
@@ -88,18 +92,20 @@ def _file_warnings_as_lines() -> None:
     as ``tcpe: warning: FILE: message``. (Batch workers do the same in ``batching._work``.)"""
     import warnings
 
-    from .errors import InputFileWarning
+    from ..errors import InputFileWarning
 
     warnings.filterwarnings("ignore", category=InputFileWarning)
 
 
 @contextmanager
 def _about(file: Path) -> Iterator[None]:
-    """Name the file in a selection or settings error raised within (they carry no path)."""
+    """Name the file in an error raised within that names none (a trial's settings that do
+    not fit it)."""
     try:
         yield
-    except (SelectionError, SettingsError) as exc:
-        raise type(exc)(f"{file}: {exc}") from exc
+    except TcpeError as exc:
+        exc.about(file)
+        raise
 
 
 # options shared by run and batch
@@ -218,8 +224,9 @@ def _pair(text: str, option: str, form: str) -> tuple[str, str]:
     return name.strip(), value.strip()
 
 
-def _segments_file(path: Path) -> tuple[dict, list]:
-    """The segments and joints of a --segments TOML file."""
+def _segments_file(path: Path) -> tuple[dict[str, dict[str, Any]], dict[str, tuple]]:
+    """The segments and joints of a --segments TOML file, as the Python values of
+    ``segments`` and ``joints``."""
     import tomllib
 
     try:
@@ -235,7 +242,7 @@ def _segments_file(path: Path) -> tuple[dict, list]:
             "holds [segment.NAME] and [joint.NAME] tables"
         )
 
-    def selection(value, where: str) -> str:
+    def selection(value: Any, where: str) -> str | list[str]:
         if isinstance(value, str):
             return value
         if (
@@ -243,7 +250,7 @@ def _segments_file(path: Path) -> tuple[dict, list]:
             and value
             and all(isinstance(v, str) and "," not in v for v in value)
         ):
-            return ",".join(value)
+            return value
         raise SettingsError(
             f"--segments: {path}: {where} is a list of marker labels (without "
             f"',') or a selection such as 'markers5-9', got {value!r}"
@@ -258,7 +265,7 @@ def _segments_file(path: Path) -> tuple[dict, list]:
                 "landmarks and reference" + (f", not {', '.join(sorted(keys))}" if keys else "")
             )
         segments[name] = {k: selection(v, f"[segment.{name}] {k}") for k, v in table.items()}
-    joints = []
+    joints = {}
     for name, table in (data.get("joint") or {}).items():
         keys = set(table) - {"proximal", "distal", "sequence"}
         if keys or not {"proximal", "distal"} <= set(table):
@@ -266,33 +273,33 @@ def _segments_file(path: Path) -> tuple[dict, list]:
                 f"--segments: {path}: [joint.{name}] has proximal and distal "
                 "(required) and sequence" + (f", not {', '.join(sorted(keys))}" if keys else "")
             )
-        joints.append((name, table["proximal"], table["distal"], table.get("sequence")))
+        joints[name] = (table["proximal"], table["distal"], table.get("sequence"))
     return segments, joints
 
 
 def _settings(
-    axis,
-    reference,
-    cluster,
-    ref_frame,
-    threshold,
-    min_group,
-    deformable,
-    segment=None,
-    segments_file=None,
-    landmark=None,
-    joint=None,
-    pose_method="combined",
-    static_frames=None,
-):
-    from .pipeline import DEFAULT_REFERENCE, Settings
+    axis: str | None,
+    reference: list[str] | None,
+    cluster: str | None,
+    ref_frame: int | None,
+    threshold: float,
+    min_group: int,
+    deformable: float,
+    segment: list[str] | None = None,
+    segments_file: Path | None = None,
+    landmark: list[str] | None = None,
+    joint: list[str] | None = None,
+    pose_method: str = defaults.POSE_METHOD,
+    static_frames: str | None = None,
+) -> Settings:
+    """The options' text as the Python values of :class:`~tcpe_cli.pipeline.settings.Settings`
+    (the one builder of settings, which the Python API calls with its arguments)."""
+    from ..pipeline.settings import PAPER_REFERENCE, Settings
 
-    references = list(reference or [])
-    segments: dict[str, dict] = {}
-    joints = []
+    segments: dict[str, dict[str, Any]] = {}
+    joints: dict[str, Any] = {}
     if segments_file is not None:
-        segments, file_joints = _segments_file(segments_file)
-        joints += file_joints
+        segments, joints = _segments_file(segments_file)
     for text in segment or []:
         name, markers = _pair(text, "--segment", "NAME=SELECTION")
         if name in segments:
@@ -307,7 +314,12 @@ def _settings(
         parts = value.split(":")
         if len(parts) not in (2, 3) or not all(parts):
             raise SettingsError(f"--joint: expected NAME=PROXIMAL:DISTAL[:SEQUENCE], got '{text}'")
-        joints.append((name, parts[0], parts[1], parts[2] if len(parts) == 3 else None))
+        if name in joints:
+            raise SettingsError(f"--joint {name} is given twice")
+        joints[name] = value
+    references = list(reference or [])
+    # the default reference must prove rigid; one typed on the command line is the user's
+    ref: str | Markers | None = PAPER_REFERENCE
     if segments:
         for text in references:
             if text.strip().lower() == "none":
@@ -320,21 +332,14 @@ def _settings(
             if segments[name].get("reference"):
                 raise SettingsError(f"--reference: segment {name}'s truth markers are given twice")
             segments[name]["reference"] = value
-        ref, given = None, False
-    else:
-        if len(references) > 1:
-            raise SettingsError(
-                "--reference is given more than once: without --segment, the "
-                "rigid reference is one selection (or none)"
-            )
-        # the default reference must prove rigid; one typed on the command line is the user's
-        ref = references[0] if references else DEFAULT_REFERENCE
-        given = bool(references)
-        ref = None if ref.strip().lower() == "none" else ref
-    return Settings.assemble(
-        segments=segments,
-        landmarks=landmarks,
-        joints=joints,
+    elif len(references) > 1:
+        raise SettingsError(
+            "--reference is given more than once: without --segment, the "
+            "rigid reference is one selection (or none)"
+        )
+    elif references:
+        ref = references[0]
+    return Settings(
         axis=axis,
         reference=ref,
         cluster=cluster,
@@ -342,7 +347,9 @@ def _settings(
         threshold=threshold,
         min_group=min_group,
         deformable_strain=deformable,
-        reference_given=given,
+        segments=segments,
+        landmarks={name: ",".join(values) for name, values in landmarks.items()} or None,
+        joints=joints,
         pose_method=pose_method,
         static_frames=static_frames,
     )
@@ -362,7 +369,7 @@ def _exports(export: str | None) -> tuple[str, ...]:
 @app.command()
 def info(
     file: Annotated[Path, typer.Argument(help="A .c3d or .csv trial.")],
-    parse_timeout: TimeoutOpt = 60.0,
+    parse_timeout: TimeoutOpt = defaults.PARSE_TIMEOUT,
 ) -> None:
     """Rate, frames, units and every marker with its number and share of missing frames.
 
@@ -373,7 +380,7 @@ def info(
 
     import numpy as np
 
-    from .io import read_trial
+    from ..io import read_trial
 
     trial = read_trial(file, parse_timeout=parse_timeout)
     missing = trial.missing.mean(0) * 100 if trial.n_frames else np.zeros(trial.n_markers)
@@ -420,23 +427,23 @@ def run(
     reference: ReferenceOpt = None,
     cluster: ClusterOpt = None,
     ref_frame: RefFrameOpt = None,
-    threshold: ThresholdOpt = 0.1,
-    min_group: MinGroupOpt = 3,
-    deformable_strain: DeformableOpt = 0.1,
+    threshold: ThresholdOpt = defaults.THRESHOLD,
+    min_group: MinGroupOpt = defaults.MIN_GROUP,
+    deformable_strain: DeformableOpt = defaults.DEFORMABLE_STRAIN,
     segment: SegmentOpt = None,
     segments: SegmentsFileOpt = None,
     static: StaticOpt = None,
     static_frames: StaticFramesOpt = None,
     landmark: LandmarkOpt = None,
     joint: JointOpt = None,
-    pose_method: PoseMethodOpt = "combined",
+    pose_method: PoseMethodOpt = defaults.POSE_METHOD,
     export: ExportOpt = None,
     out: OutOpt = None,
     plots: Annotated[
         bool, typer.Option("--plots/--no-plots", help="Write the figures and the HTML report.")
     ] = True,
     triangles: TrianglesOpt = False,
-    parse_timeout: TimeoutOpt = 60.0,
+    parse_timeout: TimeoutOpt = defaults.PARSE_TIMEOUT,
     threads: ThreadsOpt = None,
 ) -> None:
     """Analyse one trial; write its Parquet table and report; print its Table 1.
@@ -445,11 +452,11 @@ def run(
     their reference configurations from a static trial; --landmark, --joint and --export add
     reconstructed landmarks, joint angles and an STA-compensated C3D or TRC.
     """
-    from .io import start_reading
+    from ..io import start_reading
 
     # a C3D file is parsed in a child process: started first, it runs while the rest loads
     with start_reading(file, parse_timeout=parse_timeout) as reading, _about(file):
-        from .run import RunOptions, process_file
+        from ..batching.work import RunOptions, process_file
 
         settings = _settings(
             axis,
@@ -482,7 +489,7 @@ LONG_RUN_SECONDS = 30.0
 
 
 def _note_threads(threads: int | None) -> None:
-    from .process import available_cores
+    from ..system.process import available_cores
 
     cores = available_cores()
     if threads is not None and threads > cores:
@@ -506,8 +513,8 @@ class _RunProgress:
         return self
 
     def started(self, analysis) -> None:
-        from .engine.cost import estimate_seconds
-        from .process import available_cores
+        from ..engine.cost import estimate_seconds
+        from ..system.process import available_cores
 
         n_markers, n_frames = len(analysis.selection.cluster), analysis.trial.n_frames
         threads = min(self.threads or available_cores(), available_cores())
@@ -577,8 +584,8 @@ def _all_warnings(warnings, segments) -> list[str]:
 
 
 def _print_report(report) -> None:
-    from .output.report import summary_line, table_markdown
-    from .table1 import ReportKind
+    from ..output.report import summary_line, table_markdown
+    from ..pipeline.table1 import ReportKind
 
     if report.kind is ReportKind.SEGMENTS:
         for name, segment in (report.segments or {}).items():
@@ -618,23 +625,23 @@ def batch(
     reference: ReferenceOpt = None,
     cluster: ClusterOpt = None,
     ref_frame: RefFrameOpt = None,
-    threshold: ThresholdOpt = 0.1,
-    min_group: MinGroupOpt = 3,
-    deformable_strain: DeformableOpt = 0.1,
+    threshold: ThresholdOpt = defaults.THRESHOLD,
+    min_group: MinGroupOpt = defaults.MIN_GROUP,
+    deformable_strain: DeformableOpt = defaults.DEFORMABLE_STRAIN,
     segment: SegmentOpt = None,
     segments: SegmentsFileOpt = None,
     static: StaticOpt = None,
     static_frames: StaticFramesOpt = None,
     landmark: LandmarkOpt = None,
     joint: JointOpt = None,
-    pose_method: PoseMethodOpt = "combined",
+    pose_method: PoseMethodOpt = defaults.POSE_METHOD,
     export: ExportOpt = None,
     out: OutOpt = None,
     plots: Annotated[
         bool, typer.Option("--plots/--no-plots", help="Write figures and HTML reports.")
     ] = False,
     triangles: TrianglesOpt = False,
-    parse_timeout: TimeoutOpt = 60.0,
+    parse_timeout: TimeoutOpt = defaults.PARSE_TIMEOUT,
     compare_paper: Annotated[
         bool,
         typer.Option("--compare-paper", help="Print the paper's Table 1 beside the pooled one."),
@@ -654,8 +661,8 @@ def batch(
     starts no new trial and lets the running ones finish; a second Ctrl-C, or SIGTERM, stops
     them; the pooled report of the finished trials is then written, marked partial.
     """
-    from .batching import BatchInterrupted, run_batch
-    from .run import RunOptions
+    from ..batching.runner import BatchInterrupted, run_batch
+    from ..batching.work import RunOptions
 
     settings = _settings(
         axis,
@@ -708,7 +715,7 @@ def batch(
     report = result.report
     _print_report(report)
     if compare_paper and report.has_errors:
-        from .output.report import paper_comparison_markdown
+        from ..output.report import paper_comparison_markdown
 
         typer.echo("")
         _echo(paper_comparison_markdown(report))
@@ -725,9 +732,7 @@ def batch(
             typer.echo(f"tcpe: warning: {item.path}: {w}", err=True)
     for item in result.failures:
         typer.echo(
-            f"tcpe: error: {item.error}"
-            if str(item.path) in item.error
-            else f"tcpe: error: {item.path}: {item.error}",
+            f"tcpe: error: {item.error.render('cli')}",
             err=True,
         )
     if result.failures:
@@ -770,7 +775,7 @@ def simulate(
     n_trials: Annotated[int, typer.Option("--trials", help="How many trials.")] = 5,
 ) -> None:
     """Write the simulated pendulum trials of the sample data (deterministic)."""
-    from .simulate import write_sample_data
+    from ..simulate import write_sample_data
 
     written = write_sample_data(folder, n_trials=n_trials)
     for p in written:
@@ -816,7 +821,7 @@ def entry() -> None:
     """The console script: the app, with usage errors as one line on stderr and exit status 2,
     an interrupt as one line and 130 (SIGINT) or 143 (SIGTERM) (the library's errors are turned
     into lines and statuses where the commands are invoked, by :data:`EXIT_STATUS`)."""
-    from .process import Terminated
+    from ..system.process import Terminated
 
     _plain_text_where_needed()
     try:
@@ -831,7 +836,7 @@ def entry() -> None:
     except (typer.Abort, KeyboardInterrupt):
         typer.echo("tcpe: interrupted", err=True)
         sys.exit(130)
-    except Terminated as exc:  # SIGTERM (tcpe_cli.process.exit_on_sigterm)
+    except Terminated as exc:  # SIGTERM (tcpe_cli.system.process.exit_on_sigterm)
         typer.echo("tcpe: terminated (SIGTERM)", err=True)
         sys.exit(exc.code)
     if code == 130 and not _state.get("interrupt_told"):  # typer returns Ctrl-C as 130

@@ -1,5 +1,5 @@
 """Many trial files with the same settings: found, planned, processed in parallel processes (or
-on a Dask cluster) by :func:`tcpe_cli.run.process_file`, and pooled into one report.
+on a Dask cluster) by :func:`tcpe_cli.batching.work.process_file`, and pooled into one report.
 
 A batch holds a lock on the folders it writes into (:mod:`tcpe_cli.locks`), so a second batch
 into the same folder refuses at once. It honours interrupts as ``make`` does: the first Ctrl-C
@@ -17,18 +17,18 @@ import warnings
 from collections import defaultdict
 from collections.abc import Callable, Iterable
 from contextlib import ExitStack
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from .errors import InputFileError, InputFileWarning, SettingsError, TcpeError
+from ..errors import InputFileError, InputFileWarning, SettingsError, TcpeError
+from ..output.paths import output_paths
+from ..output.report import write_report
+from ..pipeline.settings import Settings
+from ..pipeline.table1 import Report, TrialErrors, pooled_report
+from ..system.process import Interrupts, Terminated, available_cores
 from .locks import folder_lock
-from .output.paths import output_paths
-from .output.report import write_report
-from .pipeline import Settings
 from .pool import run_in_workers
-from .process import Interrupts, Terminated, available_cores
-from .run import RunOptions, process_file
-from .table1 import Report, TrialErrors, pooled_report
+from .work import RunOptions, process_file
 
 __all__ = [
     "TRIAL_SUFFIXES",
@@ -97,7 +97,7 @@ class BatchItem:
         trial in the same output folder has the same stem (then ``note`` says so).
     note : a note for the user about this trial, or None.
     errors : its TrialErrors once processed.
-    error : its error message if it failed.
+    error : its error if it failed (it names the file: ``error.path``).
     stopped : True if it was running when the batch was told to stop now.
     """
 
@@ -107,7 +107,7 @@ class BatchItem:
     stem: str = ""
     note: str | None = None
     errors: TrialErrors | None = None
-    error: str | None = None
+    error: TcpeError | None = None
     stopped: bool = False
 
     def __post_init__(self) -> None:
@@ -209,9 +209,10 @@ def _plan(trials: list[tuple[Path, Path]], out: Path | None) -> list[BatchItem]:
     for item in items:
         key = (item.out_dir.resolve(), item.stem.casefold())
         if key in by_name:
-            item.error = (
-                f"{item.path}: would write the same outputs as {by_name[key].path} in "
-                f"{item.out_dir}; rename one of them"
+            item.error = TcpeError(
+                f"would write the same outputs as {by_name[key].path} in "
+                f"{item.out_dir}; rename one of them",
+                path=item.path,
             )
         else:
             by_name[key] = item
@@ -225,8 +226,8 @@ def _work(
     options: RunOptions,
     stem: str,
     rel: str | None = None,
-) -> tuple[TrialErrors | None, str | None]:
-    """A batch task: the file's errors, or the file's error message; never raises for a bad
+) -> tuple[TrialErrors | None, TcpeError | None]:
+    """A batch task: the file's errors, or the file's error (naming it); never raises for a bad
     file, so that a task that raises means the worker itself failed. A reader's warnings are
     kept in the TrialErrors (printed once by the command line), not shown as Python warnings."""
     try:
@@ -240,9 +241,9 @@ def _work(
             interrupt.completed = (interrupt.completed[0], None)
         raise
     except TcpeError as exc:
-        return None, str(exc)
+        return None, exc.about(path)
     except Exception as exc:  # noqa: BLE001 - a bug must not stop the batch: it is this file's error
-        return None, f"unexpected {type(exc).__name__}: {exc}"
+        return None, TcpeError(f"unexpected {type(exc).__name__}: {exc}", path=path)
 
 
 def _mp_context():
@@ -252,7 +253,7 @@ def _mp_context():
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return multiprocessing.get_context("spawn")
     context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload([__name__, "tcpe_cli.pool"])
+    context.set_forkserver_preload([__name__, "tcpe_cli.batching.pool"])
     return context
 
 
@@ -322,7 +323,7 @@ def run_batch(
         If another batch holds the lock on the output folder (:mod:`tcpe_cli.locks`).
     """
     if jobs is not None and jobs < 1:
-        raise SettingsError(f"--jobs must be at least 1, got {jobs}")
+        raise SettingsError(f"must be at least 1, got {jobs}", "jobs")
     if scheduler is not None:
         from .distributed import check_address
 
@@ -333,12 +334,12 @@ def run_batch(
         raise InputFileError("no .c3d or .csv trial found", ", ".join(map(str, paths)))
     out_path = Path(out) if out is not None else None
     if out_path is not None:  # one line before any trial runs, not one failure per trial
-        from .files import check_output_folder
+        from ..system.files import check_output_folder
 
         check_output_folder(out_path)
     options = options or RunOptions()
     if options.static is not None:  # a static that cannot be read is one error, not one a trial
-        from .io import read_trial
+        from ..io import read_trial
 
         read_trial(options.static, parse_timeout=options.parse_timeout)
         static = Path(options.static).resolve()
@@ -383,9 +384,11 @@ def _process(items, settings, options, jobs, progress, scheduler, notify) -> Non
     total = len(items)
     done = 0
 
-    def finish(item: BatchItem, outcome: tuple[TrialErrors | None, str | None]) -> None:
+    def finish(item: BatchItem, outcome: tuple[TrialErrors | None, TcpeError | None]) -> None:
         nonlocal done
         item.errors, item.error = outcome
+        if item.error is not None:
+            item.error.about(item.path)  # every failure names its file
         done += 1
         if progress is not None:
             progress(item, done, total)
@@ -450,7 +453,7 @@ def _process(items, settings, options, jobs, progress, scheduler, notify) -> Non
                 n_workers=workers,
                 context=_mp_context(),
                 interrupts=interrupts,
-                lost=lambda message: (None, message),
+                lost=lambda message: (None, TcpeError(message)),
                 on_stop_soon=soon,
             )
         for item in run.stopped:
@@ -466,12 +469,13 @@ def _write_pooled(
     partial with the trials not processed when the batch was interrupted."""
     items = result.items
     ok = [i for i in items if i.errors is not None]
-    failures = [(str(i.path), i.error) for i in items if i.error is not None]
+    # the report names settings as the command line does, whichever door wrote it
+    failures = [(str(i.path), i.error.render("cli")) for i in items if i.error is not None]
     report = pooled_report([i.errors for i in ok], failures)
     for segment in [report, *(report.segments or {}).values()]:  # each pooled segment's too
         for trial, item in zip(segment.trials, ok):
             trial.path = item.rel
-    report.settings = asdict(settings)
+    report.settings = settings.record()
     if options.static is not None or options.export:  # what else made the trials' outputs
         report.settings["static"] = None if options.static is None else str(options.static)
         report.settings["export"] = list(options.export)
@@ -481,7 +485,7 @@ def _write_pooled(
     result.report = report
     write_report(report, report_dir / "tcpe-report.md", report_dir / "tcpe-report.json")
     if options.plots:
-        from .output.html import write_batch_html
+        from ..output.html import write_batch_html
 
         pages = [
             (

@@ -2,55 +2,43 @@
 
 :func:`process_file` reads the file, calls the pipeline, writes every output atomically (the
 per-TCPE table streamed while the engine runs, with ``--triangles``) and returns the small
-TrialErrors a pooled report is made from, with the trial's own Report.
-"""
+TrialErrors a pooled report is made from, with the trial's own Report."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from contextlib import ExitStack
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
-import numpy as np
-
-from .engine import ClusterResult
-from .errors import SettingsError
-from .files import OutputSet, output_set, sha256_of
-from .io import TrialReading, read_trial
-from .output.parquet import (
+from ..engine import ClusterResult
+from ..errors import Parameter, SettingsError, mention
+from ..io import TrialReading, read_trial
+from ..output.parquet import (
     TriangleTableWriter,
-    frame_table,
-    joints_table,
-    markers_table,
-    segments_frame_table,
+    products_frame_table,
+    products_joints_table,
+    products_markers_table,
     write_table,
 )
-from .output.paths import OutputPaths, output_paths
-from .output.report import write_report
-from .output.trc import write_trc
-from .pipeline import Analysis, Settings, TrialResult, prepare_segments
-from .table1 import Report, TrialErrors, trial_errors, trial_report
-from .trial import Trial
+from ..output.paths import OutputPaths, output_paths
+from ..output.report import write_report
+from ..output.trc import write_trc
+from ..pipeline import defaults
+from ..pipeline.analysis import Analysis, TrialResult
+from ..pipeline.settings import Settings
+from ..pipeline.table1 import Report, TrialErrors, trial_report
+from ..system.files import OutputSet, output_set, sha256_of
+from ..trial import Trial
 
 if TYPE_CHECKING:
-    import pyarrow as pa
+    from ..output.figure_data import FigureData
+from ..pipeline.products import TrialPlan, TrialProducts, plan_trial
 
-    from .bodies import JointResult, SegmentPoints
-    from .output.figure_data import FigureData
+__all__ = ["EXPORTS", "RunOptions", "RunProgress", "process_file"]
 
-__all__ = [
-    "EXPORTS",
-    "RunOptions",
-    "RunProgress",
-    "TrialProducts",
-    "poses_asked",
-    "process_file",
-    "trial_metadata",
-    "trial_products",
-]
 
 #: The formats --export writes.
 EXPORTS = ("c3d", "trc")
@@ -78,7 +66,7 @@ class RunOptions:
     """
 
     plots: bool = False
-    parse_timeout: float = 60.0
+    parse_timeout: float = defaults.PARSE_TIMEOUT
     threads: int | None = None
     triangles: bool = False
     static: Path | None = None
@@ -89,13 +77,16 @@ class RunOptions:
         unknown = [e for e in self.export if e not in EXPORTS]
         if unknown:
             raise SettingsError(
-                f"--export: {', '.join(unknown)} is not a format; give one or "
-                f"more of {', '.join(EXPORTS)}, as 'c3d,trc'"
+                f"{', '.join(unknown)} is not a format; give one or "
+                f"more of {', '.join(EXPORTS)}, as 'c3d,trc'",
+                Parameter("export"),
             )
         if self.threads is not None and self.threads < 1:
-            raise SettingsError(f"--threads must be at least 1, got {self.threads}")
+            raise SettingsError(f"must be at least 1, got {self.threads}", Parameter("threads"))
         if not self.parse_timeout > 0:
-            raise SettingsError(f"--parse-timeout must be more than 0, got {self.parse_timeout}")
+            raise SettingsError(
+                f"must be more than 0, got {self.parse_timeout}", Parameter("parse_timeout")
+            )
 
 
 class RunProgress(Protocol):
@@ -165,8 +156,9 @@ def process_file(
     out = Path(out_dir) if out_dir is not None else path.parent
     if options.triangles and len(settings.segments) > 1:
         raise SettingsError(
-            "--triangles writes the per-TCPE table of one cluster: analyse one "
-            "segment at a time (one --segment, or --cluster) to keep its TCPEs"
+            "writes the per-TCPE table of one cluster: analyse one segment at a time (one "
+            f"segment, or {mention('cluster')}) to keep its TCPEs",
+            Parameter("triangles"),
         )
     if reading is None:
         trial = read_trial(path, parse_timeout=options.parse_timeout)
@@ -175,22 +167,78 @@ def process_file(
     static = None
     if options.static is not None:
         static = _read_static(options.static, options.parse_timeout)
-    analyses = prepare_segments(trial, settings, static=static)
-    poses = poses_asked(settings, static=static is not None, export=bool(options.export))
-    metadata = trial_metadata(
-        analyses, static=static, poses=poses, source_sha256=sha256_of(path), source_name=source_name
+    plan = plan_trial(
+        trial,
+        settings,
+        stem=stem,
+        static=static,
+        export=bool(options.export),
+        source_sha256=sha256_of(path),
+        source_name=source_name,
     )
     done = None
     try:
         with output_set(out) as outputs:
-            done = _write_set(outputs, out, stem, analyses, metadata, options, progress, poses)
+            staged, final = _paths(plan, outputs.stage, out)
+            products, summaries = _run_streaming(plan, staged, options, progress)
+            done = write_products(outputs, staged, final, products, summaries, options)
     except (KeyboardInterrupt, SystemExit) as interrupt:
         # a signal held back while the set moved into place arrives once it is there: the
         # trial is complete, and its caller (a batch worker) can still report it
         if done is not None:
-            interrupt.completed = done
+            interrupt.completed = done  # type: ignore[union-attr]
         raise
     return done
+
+
+def save_products(
+    products: TrialProducts, folder: str | Path, stem: str, options: RunOptions
+) -> tuple[TrialErrors, Report]:
+    """Write what :func:`process_file` writes from products already computed with their
+    per-TCPE arrays kept (:meth:`tcpe_cli.Result.save`): nothing is read or analysed again.
+
+    Raises
+    ------
+    ValueError : the per-TCPE arrays were not kept (the per-TCPE table or figures need them).
+    OutputError : the outputs cannot be written.
+    """
+    out = Path(folder)
+    if options.triangles and len(products.results) > 1:
+        raise SettingsError(
+            "the per-TCPE table is written for one cluster: analyse one segment at a time "
+            "to keep its TCPEs",
+            Parameter("triangles"),
+        )
+    # saving adds its own notes (outputs it removed) to a copy, not to the caller's products
+    products = replace(products, errors=replace(products.errors,
+                                                warnings=list(products.errors.warnings)))  # fmt: skip
+    analyses = tuple(
+        Analysis(tr.trial, tr.settings, tr.selection, tr.tcpe_labels) for tr in products.results
+    )
+    plan = TrialPlan(analyses, products.points is not None, products.metadata, stem)
+    summaries: list[FigureData | None] = [None] * len(products.results)
+    if options.plots:
+        from ..output.figure_data import summarise_trial
+
+        summaries = [summarise_trial(tr) for tr in products.results]
+    with output_set(out) as outputs:
+        staged, final = _paths(plan, outputs.stage, out)
+        if options.triangles:
+            tr = products.results[0]
+            with TriangleTableWriter(
+                staged.triangles, tr.tcpe_labels, tr.trial.first_frame, products.metadata
+            ) as writer:
+                writer.write(tr.result)
+        return write_products(outputs, staged, final, products, summaries, options)
+
+
+def _paths(plan: TrialPlan, stage: Path, out: Path) -> tuple[OutputPaths, OutputPaths]:
+    """Where a trial's outputs are staged, and where they go."""
+    settings = plan.analyses[0].settings
+    names = [a.selection.segment for a in plan.analyses] if settings.segments else None
+    staged = output_paths(stage, plan.stem, names, bool(settings.joints))
+    final = output_paths(out, plan.stem, names, bool(settings.joints))
+    return staged, final
 
 
 def _read_static(path: Path, parse_timeout: float) -> Trial:
@@ -206,45 +254,6 @@ def _read_static(path: Path, parse_timeout: float) -> Trial:
 @lru_cache(maxsize=2)
 def _read_static_once(path: str, mtime_ns: int, size: int, parse_timeout: float) -> Trial:
     return read_trial(Path(path), parse_timeout=parse_timeout)
-
-
-def trial_metadata(
-    analyses: tuple[Analysis, ...],
-    *,
-    static: Trial | None,
-    poses: bool,
-    source_sha256: str | None,
-    source_name: str | None,
-) -> dict:
-    """The settings and selections the outputs record: one segment's as before segments
-    existed; several under 'segments'; the static (its file's name and checksum), the pose
-    method and the joints where there are some."""
-    first = analyses[0]
-    settings = first.settings
-    metadata = first.metadata(source_sha256=source_sha256, source_name=source_name)
-    if settings.segments:
-        for key in first.selection.describe(first.trial):
-            metadata.pop(key, None)
-        version = metadata.pop("tcpe_cli_version")
-        metadata["segments"] = {
-            a.selection.segment: a.selection.describe(a.trial) for a in analyses
-        }
-        metadata["tcpe_cli_version"] = version
-    if static is not None:
-        source = Path(static.source) if static.source is not None else None
-        metadata["static"] = {
-            "source": source.name if source is not None else None,
-            "source_sha256": sha256_of(source) if source is not None and source.is_file() else None,
-            "frames": settings.static_frames,
-        }
-    if poses:
-        metadata["pose_method"] = settings.pose_method
-    if settings.joints:
-        metadata["joints"] = {
-            j.name: {"proximal": j.proximal, "distal": j.distal, "sequence": j.sequence}
-            for j in settings.joints
-        }
-    return metadata
 
 
 def _is_c3d(trial: Trial) -> bool:
@@ -270,149 +279,25 @@ def _c3d_parameters(metadata: dict) -> dict:
     return params
 
 
-def poses_asked(settings: Settings, *, static: bool, export: bool) -> bool:
-    """Whether a run is about segments' poses, not only their rotations: it then writes the
-    markers table (and the joints', with joints) and its report says how far each marker is
-    from its reconstruction. So are runs with segments, landmarks, joints, a static trial or an
-    export."""
-    return bool(settings.segments or settings.landmarks or settings.joints or static or export)
-
-
-@dataclass
-class TrialProducts:
-    """What one trial's outputs are made of, computed, not yet written: what ``tcpe run``
-    writes and :func:`tcpe_cli.analyse` hands to Python.
-
-    Attributes
-    ----------
-    results : each segment's TrialResult, in the settings' order (one without segments).
-    errors : the TrialErrors of a pooled report (with segments, each segment's inside).
-    points : each segment's markers and landmarks reconstructed by the pose method, where
-        poses were asked for (:func:`poses_asked`); None otherwise.
-    joints : the joints' rotations and angles.
-    metadata : the settings and selections the tables record.
-    """
-
-    results: list[TrialResult]
-    errors: TrialErrors
-    points: list[SegmentPoints] | None
-    joints: list[JointResult]
-    metadata: dict
-
-    @property
-    def segmented(self) -> bool:
-        return bool(self.results[0].settings.segments)
-
-    def frames_table(self) -> pa.Table:
-        """``<stem>.tcpe.parquet``: one row a frame (and segment)."""
-        if not self.segmented:
-            return frame_table(self.results[0], self.metadata)
-        # a column's metadata is one for all segments: each one's flag is its own
-        metadata = {
-            **self.metadata,
-            "segments": {
-                name: {**described, "deformable_unreliable": tr.deformable_unreliable}
-                for (name, described), tr in zip(self.metadata["segments"].items(), self.results)
-            },
-        }
-        return segments_frame_table(self.results, metadata)
-
-    def markers_table(self) -> pa.Table:
-        """``<stem>.tcpe-markers.parquet``: one row a frame and point."""
-        trial = self.results[0].trial
-        return markers_table(self.points, trial.frames, trial.times, self.metadata)
-
-    def joints_table(self) -> pa.Table:
-        """``<stem>.tcpe-joints.parquet``: one row a frame, joint and method."""
-        trial = self.results[0].trial
-        return joints_table(self.joints, trial.frames, trial.times, self.metadata)
-
-
-def trial_products(
-    results: list[TrialResult], metadata: dict, stem: str, *, poses: bool
-) -> TrialProducts:
-    """A trial's errors, reconstructed points and joints from its segments' results.
-
-    Parameters
-    ----------
-    results : each segment's TrialResult.
-    metadata : the tables' metadata (:func:`trial_metadata`).
-    stem : the trial's name in its report.
-    poses : reconstruct the markers and landmarks (and the joints): :func:`poses_asked`.
-    """
-    trial, settings = results[0].trial, results[0].settings
-    errors = [trial_errors(tr, stem) for tr in results]
-    points, joints = None, []
-    if poses:
-        from .bodies import joint_results, joint_summary, pose_summary, segment_points
-
-        points = [segment_points(tr, settings.pose_method) for tr in results]
-        for e, tr, p in zip(errors, results, points):
-            e.poses = pose_summary(tr, p)
-            e.warnings += _pose_gaps(p, len(tr.selection.cluster))
-        if settings.joints:
-            joints = joint_results({tr.selection.segment: tr for tr in results}, settings.joints)
-    if not settings.segments:
-        return TrialProducts(results, errors[0], points, joints, metadata)
-    for e, tr in zip(errors, results):  # a segment's own notes go in its section
-        e.segment = tr.selection.segment
-        e.warnings = [w for w in e.warnings if w not in trial.warnings]
-        e.reader_warnings = 0
-    container = TrialErrors(
-        trial=stem,
-        frames=trial.n_frames,
-        errors={},
-        deformable=errors[0].deformable[:0],
-        angle_min={},
-        angle_max={},
-        deformation={},
-        counts={},
-        has_reference=False,
-        deformable_rule=errors[0].deformable_rule,
-        warnings=list(trial.warnings),
-        reader_warnings=len(trial.warnings),
-        segments=errors,
-        joints=joint_summary(joints) if joints else None,
-    )
-    return TrialProducts(results, container, points, joints, metadata)
-
-
-def _pose_gaps(points: SegmentPoints, n_markers: int) -> list[str]:
-    """A note where the pose method leaves gaps in frames whose markers were measured: there
-    the reconstruction (and an exported marker) is missing, never the measurement instead."""
-    measured = np.isfinite(points.measured[:, :n_markers]).all(-1).any(-1)
-    lost = int((measured & ~np.isfinite(points.reconstructed[:, 0]).all(-1)).sum())
-    if not lost:
-        return []
-    return [
-        (
-            f"{lost} of {int(measured.sum())} frames with markers measured have no "
-            f"{points.method} pose: the reconstructed markers and landmarks (and an exported "
-            "marker) are gaps there; --pose-method RB or a smaller --min-group gives a pose in "
-            "more frames"
-        )
-    ]
-
-
 def _write_products(
     products: TrialProducts, staged: OutputPaths, final: OutputPaths, options: RunOptions
 ) -> list[Path]:
     """Write the tables and exports into ``staged``; return their ``final`` paths."""
     trial = products.results[0].trial
-    write_table(products.frames_table(), staged.frames)
+    write_table(products_frame_table(products), staged.frames)
     written = [final.frames]
     if products.points is not None:
-        write_table(products.markers_table(), staged.markers)
+        write_table(products_markers_table(products), staged.markers)
         written.append(final.markers)
     if products.joints:
-        write_table(products.joints_table(), staged.joints)
+        write_table(products_joints_table(products), staged.joints)
         written.append(final.joints)
     if options.export:
-        from .bodies import export_points
+        from ..pipeline.bodies import export_points
 
         exported = export_points(trial, products.points)
     if "c3d" in options.export:
-        from .output.c3d_export import write_c3d_export  # ezc3d only when exporting
+        from ..output.c3d_export import write_c3d_export  # ezc3d only when exporting
 
         write_c3d_export(
             staged.c3d,
@@ -435,30 +320,34 @@ def _write_products(
     return written
 
 
-def _write_set(
-    outputs: OutputSet,
-    out: Path,
-    stem: str,
-    analyses: tuple[Analysis, ...],
-    metadata: dict,
-    options: RunOptions,
-    progress: RunProgress | None,
-    poses: bool,
-) -> tuple[TrialErrors, Report]:
-    """Run the engine on every segment and write every output of the trial into ``outputs``
-    (with ``poses``, the reconstructed points: :func:`poses_asked`); then commit it."""
-    settings = analyses[0].settings
-    names = [a.selection.segment for a in analyses] if settings.segments else None
-    staged = output_paths(outputs.stage, stem, names, bool(settings.joints))
-    final = output_paths(out, stem, names, bool(settings.joints))
+def _run_streaming(
+    plan: TrialPlan, staged: OutputPaths, options: RunOptions, progress: RunProgress | None
+) -> tuple[TrialProducts, list[FigureData | None]]:
+    """Run the engine on every segment, streaming what its chunks feed (the per-TCPE table,
+    the progress, the figures' summaries) in bounded memory; the trial's products."""
     results, summaries = [], []
     if progress is not None:
-        progress.started(analyses[0])
-    for k, analysis in enumerate(analyses):
-        tr, summary = _run_segment(analysis, staged, metadata, options, progress, k, len(analyses))
+        progress.started(plan.analyses[0])
+    for k, analysis in enumerate(plan.analyses):
+        tr, summary = _run_segment(
+            analysis, staged, plan.metadata, options, progress, k, len(plan.analyses)
+        )
         results.append(tr)
         summaries.append(summary)
-    products = trial_products(results, metadata, stem, poses=poses)
+    return plan.products(results), summaries
+
+
+def write_products(
+    outputs: OutputSet,
+    staged: OutputPaths,
+    final: OutputPaths,
+    products: TrialProducts,
+    summaries: list[FigureData | None],
+    options: RunOptions,
+) -> tuple[TrialErrors, Report]:
+    """Write every output of a trial's products into ``outputs`` (the per-TCPE table is
+    already staged where asked for), then commit the set; the trial's errors and report."""
+    stem = products.errors.trial
     written = _write_products(products, staged, final, options)
     written += [final.report_md, final.report_json]
     written += [final.triangles] if options.triangles else []
@@ -473,8 +362,9 @@ def _write_set(
     report = trial_report(errors, stem, warnings=errors.warnings)
     write_report(report, staged.report_md, staged.report_json)
     if options.plots:
-        from .output.figures import write_segment_figures, write_trial_figures
+        from ..output.figures import write_segment_figures, write_trial_figures
 
+        results = products.results
         if products.segmented:
             write_segment_figures(results, summaries, products.joints, report, staged)
         else:
@@ -512,7 +402,7 @@ def _run_segment(
             listeners.append(lambda chunk: progress.advanced(done + chunk.stop, total))
         summary = None
         if options.plots:  # what the figures need per TCPE, in bounded memory
-            from .output.figure_data import FigureSummary
+            from ..output.figure_data import FigureSummary
 
             summary = FigureSummary(trial.times, len(analysis.tcpe_labels))
             listeners.append(summary.add)

@@ -3,7 +3,7 @@ from its pose, its joints with the others, and what a report says of them.
 
 The pipeline (:mod:`tcpe_cli.pipeline`) gives each segment's :class:`TrialResult`, whose
 engine result holds every estimate's pose x = R X + t (``quaternions`` and ``translations``);
-the geometry is :mod:`tcpe_cli.segments`'. Nothing here reads or writes files.
+the geometry is :mod:`tcpe_cli.kinematics`. Nothing here reads or writes files.
 """
 
 from __future__ import annotations
@@ -13,18 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .engine import METHODS
-from .errors import SettingsError
-from .pipeline import POSE_METHODS, Joint, TrialResult
-from .segments import (
-    artefact_distance,
-    cardan_angles,
-    joint_rotation,
-    pose_errors,
-    reconstruct,
-    rms_and_max,
-)
-from .selection import bare_label, subject_prefix
+from ..engine import METHODS
+from ..errors import SettingsError
+from ..kinematics.joints import cardan_angles, joint_rotation
+from ..kinematics.poses import artefact_distance, pose_errors, reconstruct, rms_and_max
+from .analysis import TrialResult
+from .labels import bare_label, subject_prefix
+from .settings import POSE_METHODS, Joint
 
 __all__ = [
     "ExportedPoints",
@@ -81,6 +76,8 @@ def segment_points(tr: TrialResult, method: str) -> SegmentPoints:
     sel, trial = tr.selection, tr.trial
     q = tr.result.quaternions[method]
     t = tr.result.translations[method]
+    # a Selection always has both configurations (see select)
+    assert sel.configuration is not None and sel.landmark_configuration is not None
     local = np.concatenate([sel.configuration, sel.landmark_configuration.reshape(-1, 3)])
     reconstructed = reconstruct(q, t, local)
     measured = np.full_like(reconstructed, np.nan)
@@ -166,6 +163,7 @@ def pose_summary(tr: TrialResult, points: SegmentPoints) -> dict:
         }
     r = tr.result
     if "true" in r.quaternions:
+        assert tr.selection.configuration is not None  # always set (see select)
         centroid = tr.selection.configuration.mean(0)
         q_true, t_true = r.quaternions["true"], r.translations["true"]
         errors = {}
@@ -257,7 +255,9 @@ def export_points(trial, points: Sequence[SegmentPoints]) -> ExportedPoints:
     SettingsError : a marker in the clusters of two segments: its exported trajectory would be
         one of its two reconstructions, chosen silently.
     """
-    replaced, landmarks, owner = {}, [], {}
+    replaced: dict[str, np.ndarray] = {}
+    landmarks: list[tuple[str, str, str, np.ndarray]] = []  # prefix, name, segment, (n_frames, 3)
+    owner: dict[str, str] = {}  # marker label -> its segment
     for p in points:
         for k, label in enumerate(p.labels):
             if p.kinds[k] == "marker":

@@ -9,21 +9,15 @@ moment, power... (``Trial.other_points``) is refused by name, saying what it is.
 from __future__ import annotations
 
 import difflib
-import re
 from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from .errors import SelectionError
-from .trial import POINT_KINDS
+from ..errors import Parameter, SelectionError
+from ..trial import POINT_KINDS
+from .settings import LAB_AXES, Axis, Markers
 
 __all__ = ["LAB_AXES", "parse_axis", "parse_selection"]
-
-LAB_AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
-_RANGE = re.compile(r"^markers(\d+)(?:-(\d+))?$")  # not 'Marker1': that is a common label
-_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
-_VECTOR = re.compile(rf"^\s*({_NUMBER})\s*,\s*({_NUMBER})\s*,\s*({_NUMBER})\s*$")
-_NUMBERS = re.compile(rf"^\s*{_NUMBER}\s*(?:,\s*{_NUMBER}\s*)*$")
 
 
 def bare_label(label: str) -> str:
@@ -67,7 +61,16 @@ def label_matches(token: str, labels: Sequence[str]) -> tuple[list[int], list[st
     return [i for i in matches if subject_prefix(labels[i]) in ("", prefix)], other
 
 
-def _refuse_other_point(token: str, others: Mapping[str, Sequence[str]], option: str) -> None:
+def _error(message: str, where: Parameter | str | None) -> SelectionError:
+    """A selection error about a parameter, or prefixed by a text naming where (a static)."""
+    if isinstance(where, str):
+        return SelectionError(f"{where}: {message}")
+    return SelectionError(message, where)
+
+
+def _refuse_other_point(
+    token: str, others: Mapping[str, Sequence[str]], where: Parameter | str | None
+) -> None:
     """Raise if `token` names a point that is not a marker (exactly, else by its bare name)."""
     points = [(kind, name) for kind, names in others.items() for name in names]
     hits = [p for p in points if p[1] == token]
@@ -76,27 +79,32 @@ def _refuse_other_point(token: str, others: Mapping[str, Sequence[str]], option:
         kind, name = hits[0]
         what = POINT_KINDS.get(kind, kind)
         article = "an" if what[:1] in "aeiou" else "a"
-        raise SelectionError(
-            f"{option}: '{name}' is {article} {what}, not a marker (the file stores it among its "
-            f"{kind}); only markers can be selected, as 'tcpe info' numbers them"
+        raise _error(
+            f"'{name}' is {article} {what}, not a marker (the file stores it among its "
+            f"{kind}); only markers can be selected, as 'tcpe info' numbers them",
+            where,
         )
 
 
 def _find_label(
-    token: str, labels: tuple[str, ...], option: str, others: Mapping[str, Sequence[str]]
+    token: str,
+    labels: tuple[str, ...],
+    where: Parameter | str | None,
+    others: Mapping[str, Sequence[str]],
 ) -> int:
     matches, other = label_matches(token, labels)
     if not matches and other:
-        raise SelectionError(
-            f"{option}: no marker '{token}' in this trial: its subject prefix is not the "
-            f"file's ({', '.join(other)}); name it as the file does, or without a prefix"
+        raise _error(
+            f"no marker '{token}' in this trial: its subject prefix is not the "
+            f"file's ({', '.join(other)}); name it as the file does, or without a prefix",
+            where,
         )
     if len(matches) == 1:
         return matches[0]
     if len(matches) > 1:
         names = ", ".join(labels[i] for i in matches)
-        raise SelectionError(f"{option}: marker '{token}' is ambiguous: it matches {names}")
-    _refuse_other_point(token, others, option)
+        raise _error(f"marker '{token}' is ambiguous: it matches {names}", where)
+    _refuse_other_point(token, others, where)
     close = difflib.get_close_matches(token, labels, n=3, cutoff=0.6)
     close += [
         c
@@ -104,15 +112,13 @@ def _find_label(
         if c not in close
     ]
     hint = f" Did you mean {', '.join(close[:3])}?" if close else ""
-    raise SelectionError(
-        f"{option}: no marker '{token}' in this trial.{hint} Available: {', '.join(labels)}"
-    )
+    raise _error(f"no marker '{token}' in this trial.{hint} Available: {', '.join(labels)}", where)
 
 
 def parse_selection(
-    text: str,
+    selection: str | Sequence[str | int] | Markers,
     labels: tuple[str, ...] | list[str],
-    option: str = "selection",
+    where: Parameter | str | None = None,
     *,
     others: Mapping[str, Sequence[str]] | None = None,
 ) -> list[int]:
@@ -120,9 +126,11 @@ def parse_selection(
 
     Parameters
     ----------
-    text : e.g. 'markers5-11', 'LTHI,LKNE,LTHAP', 'markers1-2,RTOE'.
+    selection : :class:`~.settings.Markers`, or what :meth:`Markers.of` takes: selection text
+        ('markers5-11', 'LTHI,LKNE,LTHAP', 'markers1-2,RTOE') or a list of labels and 0-based
+        indices.
     labels : the trial's (marker) labels.
-    option : the option's name, for messages.
+    where : the parameter the selection was given as, for messages (or a text naming it).
     others : the labels of the trial's points that are not markers, by kind
         (``Trial.other_points``): named in a selection, they are refused saying what they are.
 
@@ -135,55 +143,63 @@ def parse_selection(
     --------
     >>> parse_selection('markers2-3,D', ('A', 'B', 'C', 'D'))
     [1, 2, 3]
-    >>> parse_selection('A,LHipAngles', ('A', 'B'), '--cluster',
+    >>> from tcpe_cli.errors import Parameter
+    >>> parse_selection('A,LHipAngles', ('A', 'B'), Parameter('cluster'),
     ...                 others={'angles': ('LHipAngles',)})  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    tcpe_cli.errors.SelectionError: --cluster: 'LHipAngles' is an angle, not a marker ...
+    tcpe_cli.errors.SelectionError: cluster=: 'LHipAngles' is an angle, not a marker ...
     """
+    markers = Markers.of(selection, where if isinstance(where, Parameter) else None)
     labels = tuple(labels)
     others = others or {}
     indices: list[int] = []
-    tokens = [t.strip() for t in text.split(",")]
-    if not text.strip() or any(not t for t in tokens):
-        raise SelectionError(f"{option}: empty marker name in '{text}'")
-    for token in tokens:
-        m = _RANGE.match(token)
-        if m and token not in labels:
-            first = int(m.group(1))
-            last = int(m.group(2)) if m.group(2) else first
-            if first > last:
-                raise SelectionError(
-                    f"{option}: '{token}' runs backwards: write markers{last}-{first}"
+    k = 0
+    while k < len(markers.items):
+        item, token = markers.items[k], markers.written[k]
+        n_token = 1
+        while k + n_token < len(markers.items) and token and markers.written[k + n_token] == token:
+            n_token += 1  # the indices of one range token
+        if isinstance(item, int) and token and token in labels:
+            indices.append(labels.index(token))  # a label that reads as a range: the label
+        elif isinstance(item, int):
+            span = markers.items[k : k + n_token] if token else (item,)
+            n_token = len(span)
+            if any(not 0 <= int(i) < len(labels) for i in span):
+                if token:
+                    raise _error(
+                        f"'{token}' is out of range: this trial has markers 1-{len(labels)}", where
+                    )
+                raise _error(
+                    f"index {item} is out of range: this trial has markers 0-"
+                    f"{len(labels) - 1} (0-based)",
+                    where,
                 )
-            if first < 1 or last > len(labels):
-                raise SelectionError(
-                    f"{option}: '{token}' is out of range: this trial has markers 1-{len(labels)}"
-                )
-            indices.extend(range(first - 1, last))
+            indices.extend(int(i) for i in span)
         else:
-            indices.append(_find_label(token, labels, option, others))
+            n_token = 1
+            indices.append(_find_label(item, labels, where, others))
+        k += n_token
     seen: set[int] = set()
     for i in indices:
         if i in seen:
-            raise SelectionError(
-                f"{option}: marker '{labels[i]}' (number {i + 1}) is selected twice"
-            )
+            raise _error(f"marker '{labels[i]}' (number {i + 1}) is selected twice", where)
         seen.add(i)
     return indices
 
 
 def parse_axis(
-    text: str,
+    axis: str | Sequence[object] | Axis,
     labels: tuple[str, ...] | list[str],
     *,
     others: Mapping[str, Sequence[str]] | None = None,
 ) -> tuple[np.ndarray | None, list[int]]:
-    """The axis option: a lab axis ('x', 'y', 'z'), a vector ('0,1,0') or two markers.
+    """The axis resolved against a trial's labels: a lab axis or vector, or two markers.
 
     Parameters
     ----------
-    text : the option's value.
+    axis : :class:`~.settings.Axis`, or what :meth:`Axis.of` takes ('x', '0,1,0', 'A,B',
+        ``[0.0, 1.0, 0.0]``, ``["A", "B"]``).
     labels, others : as :func:`parse_selection`.
 
     Returns
@@ -198,35 +214,30 @@ def parse_axis(
 
     Examples
     --------
-    >>> from tcpe_cli.selection import parse_axis
+    >>> from tcpe_cli.pipeline.labels import parse_axis
     >>> vector, markers = parse_axis("0, 3, 4", ("A", "B"))
     >>> vector.tolist(), markers
     ([0.0, 0.6, 0.8], [])
     >>> parse_axis("B,A", ("A", "B"))  # from marker B to marker A
     (None, [1, 0])
     """
-    key = text.strip().lower()
-    if key in LAB_AXES:
-        return np.array(LAB_AXES[key]), []
-    m = _VECTOR.match(text)
-    if m:
-        v = np.array([float(g) for g in m.groups()])
-        norm = np.linalg.norm(v)
-        if not np.isfinite(norm) or norm == 0:
-            raise SelectionError(f"--axis: the vector '{text}' has no direction")
-        return v / norm, []
-    tokens = [t.strip() for t in text.split(",")]
-    if _NUMBERS.match(text) and not all(
-        t in labels or t in map(bare_label, labels) for t in tokens
-    ):
+    where = Parameter("axis")
+    axis = Axis.of(axis, where)
+    if axis.vector is not None:
+        return np.array(axis.vector), []
+    assert axis.markers is not None  # an Axis is a vector or two markers
+    tokens = [t.strip() for t in axis.text.split(",")]
+    if axis.numbers and not all(t in labels or t in map(bare_label, labels) for t in tokens):
         raise SelectionError(
-            f"--axis: a vector needs three components x,y,z (as '0,1,0'), got {len(tokens)} in "
-            f"'{text}'; or give two markers, or a lab axis x, y or z"
+            f"a vector needs three components x,y,z (as '0,1,0'), got {len(tokens)} in "
+            f"'{axis.text}'; or give two markers, or a lab axis x, y or z",
+            where,
         )
-    markers = parse_selection(text, labels, "--axis", others=others)
+    markers = parse_selection(axis.markers, labels, where, others=others)
     if len(markers) != 2:
         raise SelectionError(
-            f"--axis: expected two markers (first -> second), a lab axis x, y, z or a vector "
-            f"'0,1,0', got {len(markers)} markers in '{text}'"
+            f"expected two markers (first -> second), a lab axis x, y, z or a vector "
+            f"'0,1,0', got {len(markers)} markers in '{axis.text}'",
+            where,
         )
     return None, markers

@@ -21,7 +21,7 @@ try:
 except ImportError:  # Windows: no flock
     fcntl = None  # type: ignore[assignment]
 
-from .errors import OutputError
+from ..errors import OutputError
 
 __all__ = ["LOCK_NAME", "folder_lock"]
 

@@ -9,7 +9,7 @@ forever. Here:
 - each worker holds one task at a time, so stopping means handing out no more;
 - workers ignore SIGINT, which a terminal sends to the whole process group (and so do the C3D
   parser processes they start, which inherit that): the parent decides what an interrupt means;
-- SIGTERM makes a worker raise :class:`~tcpe_cli.process.Terminated` where it is, so what it was
+- SIGTERM makes a worker raise :class:`~tcpe_cli.system.process.Terminated` where it is, so what it was
   writing is removed; that is how the parent stops a running task;
 - each worker watches a pipe whose other end only the parent holds (its lifeline): however the
   parent ends, SIGKILL included, the pipe closes and the worker stops as on SIGTERM. (Linux's
@@ -30,8 +30,8 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
-from .files import signals_held
-from .process import Interrupts, exit_on_sigterm
+from ..system.files import signals_held
+from ..system.process import Interrupts, exit_on_sigterm
 
 __all__ = ["PoolRun", "run_in_workers"]
 

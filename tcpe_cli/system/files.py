@@ -15,11 +15,11 @@ import shutil
 import signal
 import tempfile
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
-from .errors import OutputError
+from ..errors import OutputError
 
 __all__ = ["atomic_path", "check_output_folder", "sha256_of", "signals_held", "write_text_atomic"]
 
@@ -124,7 +124,7 @@ class OutputSet:
         self.stage = stage
         self._held = held
 
-    def commit(self, stale: list[Path] = ()) -> list[Path]:
+    def commit(self, stale: Iterable[Path] = ()) -> list[Path]:
         """Move the staged files into place, then remove the stale targets left by earlier runs.
 
         Returns the stale files removed.
@@ -183,12 +183,12 @@ def signals_held() -> Iterator[None]:
     finally:
         for sig, handler in earlier.items():
             signal.signal(sig, handler)
-        for sig in dict.fromkeys(arrived):
-            handler = earlier[sig]
+        for signum in dict.fromkeys(arrived):
+            handler = earlier[signal.Signals(signum)]
             if callable(handler):
-                handler(sig, None)
+                handler(signum, None)
             elif handler == signal.SIG_DFL:
-                os.kill(os.getpid(), sig)
+                os.kill(os.getpid(), signum)
 
 
 @contextmanager

@@ -6,9 +6,15 @@ from __future__ import annotations
 import os
 import signal
 import threading
-from typing import Self
+from collections.abc import Callable
+from types import FrameType
+from typing import Any, Self
 
 __all__ = ["Interrupts", "Terminated", "available_cores", "exit_on_sigterm"]
+
+# What signal.signal takes and returns: a function, SIG_DFL or SIG_IGN, or None (a handler not
+# installed from Python).
+_Handler = Callable[[int, FrameType | None], Any] | int | signal.Handlers | None
 
 
 def available_cores() -> int:
@@ -65,7 +71,7 @@ class Interrupts:
     def __init__(self, *, raise_on_hard: bool = False):
         self.raise_on_hard = raise_on_hard
         self.signals: list[int] = []
-        self._previous: dict[int, object] = {}
+        self._previous: dict[int, _Handler] = {}
         self._pipe: tuple[int, int] | None = None
         self._raised = False
 
@@ -88,12 +94,14 @@ class Interrupts:
             os.close(fd)
         self._pipe = None
 
-    def _handle(self, signum: int, frame) -> None:
+    def _handle(self, signum: int, frame: FrameType | None) -> None:
         self.signals.append(signum)
-        try:
-            os.write(self._pipe[1], b"\0")
-        except (OSError, TypeError):  # the pipe is full (nobody reads it yet) or closed
-            pass
+        pipe = self._pipe
+        if pipe is not None:  # None once closed
+            try:
+                os.write(pipe[1], b"\0")
+            except OSError:  # the pipe is full (nobody reads it yet) or closed
+                pass
         if not self._raised and self._hard_requests() > (0 if self.raise_on_hard else 1):
             self._raised = True
             raise KeyboardInterrupt if signum == signal.SIGINT else Terminated(signum)
@@ -120,14 +128,15 @@ class Interrupts:
 
     def fileno(self) -> int:
         """A file descriptor readable once a signal has come (:meth:`drain` empties it)."""
+        assert self._pipe is not None, "Interrupts.fileno() outside its with block"
         return self._pipe[0]
 
     def drain(self) -> None:
         """Empty the pipe behind :meth:`fileno` (where it does not block: POSIX)."""
-        if os.name != "posix":
+        if os.name != "posix" or self._pipe is None:  # None once closed
             return
         try:
             while os.read(self._pipe[0], 512):
                 pass
-        except (BlockingIOError, TypeError):
+        except BlockingIOError:
             pass

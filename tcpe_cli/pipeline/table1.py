@@ -16,10 +16,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import Any
 
 import numpy as np
 
-from .pipeline import TrialResult
+from .analysis import TrialResult
 
 __all__ = [
     "DEFORMATION_KEYS",
@@ -158,7 +159,7 @@ class Report:
         trusted (HD ill-conditioned or not available); None where they can.
     segments : a SEGMENTS report's segments: name -> that segment's report (ERRORS where it has
         truth markers, ANGLES where not); None otherwise.
-    poses : a segment's poses (:func:`tcpe_cli.bodies.pose_summary`: each marker's artefact,
+    poses : a segment's poses (:func:`tcpe_cli.pipeline.bodies.pose_summary`: each marker's artefact,
         the 3-D errors against the truth); None where no pose was asked for.
     joints : a SEGMENTS trial report's joints: name -> {'proximal', 'distal', 'sequence',
         'methods': method -> {'angle_N_min', 'angle_N_max' (deg), 'frames_near_gimbal_lock'}}.
@@ -204,7 +205,7 @@ class Report:
 
     def to_dict(self) -> dict:
         """The JSON report's structure (see the README for each key); NaN stays NaN here."""
-        out = {
+        out: dict[str, Any] = {
             "trial": self.trial,
             **({"path": self.path} if self.path is not None else {}),
             "frames": self.frames,
@@ -267,7 +268,7 @@ class TrialErrors:
     hd_conditioning : the conditioning of the homogeneous fit (``TrialResult.hd_conditioning``).
     deformable_unreliable : why the deformable frames cannot be trusted, or None.
     segment : the segment's name, where the trial has segments.
-    poses : the segment's pose summary (:func:`tcpe_cli.bodies.pose_summary`), or None.
+    poses : the segment's pose summary (:func:`tcpe_cli.pipeline.bodies.pose_summary`), or None.
     segments : a trial of several segments: each one's TrialErrors (the fields above are then
         the trial's: its name, frames and warnings); None otherwise.
     joints : such a trial's joint summary (:attr:`Report.joints`), or None.
@@ -483,11 +484,21 @@ def trial_report(
         report = table1([te], name, warnings=warnings)
         report.poses = te.poses
         return report
-    segments = {}
-    for seg in te.segments:
-        segments[seg.segment] = table1([seg], name, warnings=seg.warnings or None)
-        segments[seg.segment].poses = seg.poses
+    segments: dict[str, Report] = {}
+    for segment, seg in _segments(te):
+        segments[segment] = table1([seg], name, warnings=seg.warnings or None)
+        segments[segment].poses = seg.poses
     return _segments_report(name, te.frames, segments, warnings, te.joints)
+
+
+def _segments(te: TrialErrors) -> list[tuple[str, TrialErrors]]:
+    """Each segment's name and TrialErrors, of a trial of several segments."""
+    assert te.segments is not None  # a batch's trials share their settings, so their segments
+    out = []
+    for seg in te.segments:
+        assert seg.segment is not None  # trial_products names each segment's TrialErrors
+        out.append((seg.segment, seg))
+    return out
 
 
 def _segments_report(
@@ -518,9 +529,9 @@ def pooled_report(te: list[TrialErrors], failures: list[tuple[str, str]] | None 
     trials of several segments, such a report for each segment (its frames pooled over the
     trials) and each trial's own (:func:`trial_report`)."""
     if te and te[0].segments is not None:
-        names = [seg.segment for seg in te[0].segments]
+        names = [segment for segment, _ in _segments(te[0])]
         segments = {
-            name: pooled_report([s for t in te for s in t.segments if s.segment == name])
+            name: pooled_report([s for t in te for segment, s in _segments(t) if segment == name])
             for name in names
         }
         joints = [t.joints for t in te if t.joints]

@@ -1,0 +1,594 @@
+"""What a run is asked to do: :class:`Settings`, built once from Python values, and its defaults.
+
+Both doors build their settings here and only here: the Python API passes its arguments as they
+are, the command line first turns its options' text into the same values (``--segment
+thigh=LF01,LF02`` into ``segments={"thigh": "LF01,LF02"}``). A marker selection is a list of
+labels and 0-based indices, or the selection text the command line takes (``"markers5-11"``,
+``"LTHI,LKNE"``), parsed here into :class:`Markers` before any trial is seen; what does not fit
+a trial is found when the settings are resolved against it (:func:`~.selection.select`). Every
+default is written once, as a field's default: :data:`DEFAULTS`.
+"""
+
+from __future__ import annotations
+
+import numbers
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..engine import EngineSettings
+from ..engine.cluster import METHODS
+from ..errors import Parameter, SelectionError, SettingsError
+from ..kinematics.joints import DEFAULT_SEQUENCE, check_sequence
+from .defaults import (
+    AXIS,
+    DEFAULT_REFERENCE,
+    DEFORMABLE_STRAIN,
+    MIN_GROUP,
+    POSE_METHOD,
+    SEGMENT_AXIS,
+    THRESHOLD,
+)
+
+__all__ = [
+    "CLUSTER_SEGMENT",
+    "DEFAULTS",
+    "DEFAULT_REFERENCE",
+    "PAPER_REFERENCE",
+    "POSE_METHODS",
+    "Axis",
+    "Joint",
+    "Markers",
+    "Segment",
+    "Settings",
+    "parse_frame_range",
+]
+
+#: The default cluster (every marker not in the reference) is refused above this many markers.
+MAX_DEFAULT_CLUSTER = 20
+#: The name of the one segment of a run without segments (its markers are ``cluster``'s).
+CLUSTER_SEGMENT = "cluster"
+#: The estimates a pose may be reconstructed with (``pose_method``): every one but the truth.
+POSE_METHODS = tuple(m for m in METHODS if m != "true")
+#: The lab axes by name.
+LAB_AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+
+_RANGE = re.compile(r"^markers(\d+)(?:-(\d+))?$")  # not 'Marker1': that is a common label
+_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_VECTOR = re.compile(rf"^\s*({_NUMBER})\s*,\s*({_NUMBER})\s*,\s*({_NUMBER})\s*$")
+_NUMBERS = re.compile(rf"^\s*{_NUMBER}\s*(?:,\s*{_NUMBER}\s*)*$")
+_FRAME_RANGE = re.compile(r"^\s*([-+]?\d+)?\s*:\s*([-+]?\d+)?\s*$")
+
+#: What a selection may be given as: selection text, or a list of labels and 0-based indices.
+MarkerSelection = str | Sequence[str | int]
+
+
+@dataclass(frozen=True)
+class Markers:
+    """A marker selection as given, before any trial is seen.
+
+    Attributes
+    ----------
+    items : labels (str) and 0-based marker indices (int), in the order given.
+    written : how each item was written, for messages: its token in the selection text
+        (``'markers5-11'`` for each of its indices), or '' for an item of a list.
+    text : the selection as selection text, as the outputs record it.
+
+    Examples
+    --------
+    >>> from tcpe_cli.pipeline.settings import Markers
+    >>> Markers.of("markers2-3,RTOE").items
+    (1, 2, 'RTOE')
+    >>> Markers.of([4, "LKNE"]).text
+    'markers5,LKNE'
+    """
+
+    items: tuple[str | int, ...]
+    written: tuple[str, ...]
+    text: str
+
+    @classmethod
+    def of(cls, value: MarkerSelection | Markers, parameter: Parameter | None = None) -> Markers:
+        """A selection from its text or from a list of labels and 0-based indices.
+
+        Raises
+        ------
+        SelectionError : an empty name, a range that runs backwards, a negative index.
+        TypeError : an item that is neither a label nor an index.
+        """
+        if isinstance(value, Markers):
+            return value
+        if isinstance(value, str):
+            return cls._parse(value, parameter)
+        if isinstance(value, np.ndarray):
+            value = value.tolist()
+        items: list[str | int] = []
+        for item in value:
+            if isinstance(item, numbers.Integral) and not isinstance(item, bool):
+                if int(item) < 0:
+                    raise SelectionError(
+                        f"index {int(item)} is negative: indices are 0-based", parameter
+                    )
+                items.append(int(item))
+            elif isinstance(item, str):
+                items.append(item)
+            else:
+                where = "" if parameter is None else f"{parameter.render()}: "
+                raise TypeError(
+                    f"{where}a selection is a string or a list of labels or 0-based "
+                    f"indices, got an item {item!r}"
+                )
+        text = ",".join(f"markers{i + 1}" if isinstance(i, int) else i for i in items)
+        return cls(tuple(items), ("",) * len(items), text)
+
+    @classmethod
+    def _parse(cls, text: str, parameter: Parameter | None) -> Markers:
+        tokens = [t.strip() for t in text.split(",")]
+        if not text.strip() or any(not t for t in tokens):
+            raise SelectionError(f"empty marker name in '{text}'", parameter)
+        items: list[str | int] = []
+        written: list[str] = []
+        for token in tokens:
+            m = _RANGE.match(token)
+            if m:
+                first = int(m.group(1))
+                last = int(m.group(2)) if m.group(2) else first
+                if first > last:
+                    raise SelectionError(
+                        f"'{token}' runs backwards: write markers{last}-{first}", parameter
+                    )
+                indices = list(range(first - 1, last))
+                items += indices
+                written += [token] * len(indices)
+            else:
+                items.append(token)
+                written.append(token)
+        return cls(tuple(items), tuple(written), text)
+
+    def __add__(self, other: Markers) -> Markers:
+        return Markers(self.items + other.items, self.written + other.written,
+                       f"{self.text},{other.text}")  # fmt: skip
+
+
+#: The paper's rigid reference, markers 1-4: the default ``reference``, used only where it is
+#: rigid. A reference passed, even ``"markers1-4"``, is the caller's choice (a new object).
+PAPER_REFERENCE = Markers.of(DEFAULT_REFERENCE)
+
+
+@dataclass(frozen=True)
+class Axis:
+    """The axis angles are measured about, as given: a lab vector or two markers.
+
+    Attributes
+    ----------
+    vector : (3,) unit vector, or None for two markers.
+    markers : the two markers (first -> second), or None for a vector.
+    text : the axis as the outputs record it ('markers1-2', 'y', '0,1,0').
+    numbers : the text is a list of numbers that is no vector ('1,2'): unless both are labels of
+        the trial, it is refused when resolved.
+    """
+
+    vector: tuple[float, float, float] | None
+    markers: Markers | None
+    text: str
+    numbers: bool = False
+
+    @classmethod
+    def of(cls, value: str | Sequence[Any] | Axis, parameter: Parameter | None = None) -> Axis:
+        """An axis from a lab axis name, a vector (text or three numbers) or two markers.
+
+        Examples
+        --------
+        >>> from tcpe_cli.pipeline.settings import Axis
+        >>> Axis.of("0, 3, 4").vector, Axis.of([0.0, 1.0, 0.0]).text
+        ((0.0, 0.6, 0.8), '0.0,1.0,0.0')
+        >>> Axis.of(["AXIS1", "AXIS2"]).markers.items
+        ('AXIS1', 'AXIS2')
+        """
+        parameter = parameter or Parameter("axis")
+        if isinstance(value, Axis):
+            return value
+        if isinstance(value, str):
+            key = value.strip().lower()
+            if key in LAB_AXES:
+                return cls(LAB_AXES[key], None, value)
+            m = _VECTOR.match(value)
+            if m:
+                return cls(_unit([float(g) for g in m.groups()], value, parameter), None, value)
+            return cls(None, Markers.of(value, parameter), value, bool(_NUMBERS.match(value)))
+        items = list(np.asarray(value).tolist() if isinstance(value, np.ndarray) else value)
+        reals = [isinstance(v, numbers.Real) and not isinstance(v, bool) for v in items]
+        if len(items) == 3 and all(reals) and any(isinstance(v, float) for v in items):
+            text = ",".join(repr(float(v)) for v in items)
+            return cls(_unit([float(v) for v in items], text, parameter), None, text)
+        markers = Markers.of(items, parameter)
+        return cls(None, markers, markers.text)
+
+
+def _unit(v: list[float], text: str, parameter: Parameter) -> tuple[float, float, float]:
+    vector = np.array(v)
+    norm = np.linalg.norm(vector)
+    if not np.isfinite(norm) or norm == 0:
+        raise SelectionError(f"the vector '{text}' has no direction", parameter)
+    x, y, z = (float(c) for c in vector / norm)
+    return x, y, z
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One body segment: its cluster, its landmarks and its rigid truth markers.
+
+    Attributes
+    ----------
+    name : the segment's name ('thigh'); the one segment of a run without segments is
+        :data:`CLUSTER_SEGMENT`.
+    markers : its cluster's markers; None (the one-segment form only) means every marker not in
+        the reference.
+    landmarks : points rigidly attached to the bone (epicondyles, malleoli), of the static's
+        labels (of the trial's without a static); they need not be in the motion trial.
+    reference : the segment's rigid truth markers (bone pins); None for none.
+    """
+
+    name: str
+    markers: Markers | None
+    landmarks: Markers | None = None
+    reference: Markers | None = None
+
+    def parameter(self, what: str) -> Parameter:
+        """How the Python API names this segment's 'markers', 'landmarks' or 'reference'."""
+        if self.name == CLUSTER_SEGMENT:
+            return Parameter({"markers": "cluster", "landmarks": "landmarks"}.get(what, what))
+        return Parameter("segments", self.name, what)
+
+
+@dataclass(frozen=True)
+class Joint:
+    """A joint: the rotation of the distal segment relative to the proximal one,
+    R_joint = R_proximal^T R_distal, and its angles in ``sequence`` (intrinsic, as scipy names
+    them; :func:`~tcpe_cli.kinematics.joints.cardan_angles`)."""
+
+    name: str
+    proximal: str
+    distal: str
+    sequence: str = DEFAULT_SEQUENCE
+
+
+#: A segment's name: a word that can name a file and a column.
+_SEGMENT_NAME = re.compile(r"^[^=:,\s](?:[^=:,]*[^=:,\s])?$")
+
+
+@dataclass(frozen=True)
+class Settings:
+    """What a run is asked to do; the same for every trial of a batch.
+
+    Built from Python values (the Python API passes its arguments, the command line what it
+    parsed from its options); each field takes what the Python API's parameter of the same name
+    takes, and holds it normalized.
+
+    Attributes
+    ----------
+    axis : :class:`Axis`: two markers, a lab axis 'x', 'y', 'z' or a vector; None (given) means
+        markers 1-2, or :data:`SEGMENT_AXIS` with segments.
+    reference : :class:`Markers`, the rigid reference markers, or None for no ground truth
+        (``"none"`` too). The default, :data:`PAPER_REFERENCE`, is used only where it is rigid
+        (a reference passed is only warned about: :func:`~.diagnostics.reference_rigidity`).
+        With segments, each segment's own (the top-level one must be left out or None).
+    cluster : :class:`Markers`, the cluster; None means every marker not in the reference.
+    ref_frame : a file frame number; None means the first frame in which every selected marker
+        is visible.
+    threshold, min_group : the filter's settings (sec. 2.3).
+    deformable_strain : a frame is deformable where ||E||_HD exceeds this.
+    segments : the body segments, each analysed alone with these settings: given as a mapping
+        name -> markers, or name -> {'markers', 'landmarks', 'reference'}; empty means the one
+        segment :data:`CLUSTER_SEGMENT` of ``cluster`` and ``reference``.
+    landmarks : given as segment -> markers (``'cluster'`` without segments), added to each
+        segment's own; held as the landmarks of the one-segment form (None with segments, whose
+        landmarks are in ``segments``).
+    joints : given as name -> 'PROXIMAL:DISTAL[:SEQUENCE]' or (proximal, distal[, sequence]).
+    pose_method : the estimate that reconstructs landmarks and markers.
+    static_frames : the static's frames to average, (first, last) file frame numbers, both
+        included, either None where open (``"A:B"`` too); None for all.
+
+    Examples
+    --------
+    >>> from tcpe_cli.pipeline.settings import Settings
+    >>> s = Settings(segments={"thigh": ["LF01", "LF02", "LF03"]}, joints={}, min_group=1)
+    >>> s.segments[0].markers.items, s.axis.text, s.reference
+    (('LF01', 'LF02', 'LF03'), 'y', None)
+    """
+
+    axis: Axis = None  # type: ignore[assignment]  # None: the default, set in __post_init__
+    reference: Markers | None = PAPER_REFERENCE
+    cluster: Markers | None = None
+    ref_frame: int | None = None
+    threshold: float = THRESHOLD
+    min_group: int = MIN_GROUP
+    deformable_strain: float = DEFORMABLE_STRAIN
+    segments: tuple[Segment, ...] = ()
+    landmarks: Markers | None = None
+    joints: tuple[Joint, ...] = ()
+    pose_method: str = POSE_METHOD
+    static_frames: tuple[int | None, int | None] | None = None
+    #: How the settings were given where the outputs record them (the pooled report).
+    _given_reference: bool = field(default=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        put = object.__setattr__
+        segments = _segments(self.segments)
+        reference: Any = self.reference
+        if isinstance(reference, str) and reference.strip().lower() == "none":
+            reference = None
+        given = reference is not PAPER_REFERENCE
+        if segments:
+            if reference is not None and given:
+                raise SettingsError(
+                    "with segments, each segment's truth markers are its own: give them as "
+                    "segments[NAME]['reference']",
+                    Parameter("reference"),
+                )
+            reference, given = None, False
+        elif reference is not None:
+            reference = Markers.of(reference, Parameter("reference"))
+        put(self, "reference", reference)
+        put(self, "_given_reference", given)
+        if self.cluster is not None:
+            put(self, "cluster", Markers.of(self.cluster, Parameter("cluster")))
+        segments, landmarks = _landmarks(segments, self.landmarks)
+        put(self, "segments", segments)
+        put(self, "landmarks", landmarks)
+        put(self, "joints", _joints(self.joints))
+        axis = self.axis if self.axis is not None else (SEGMENT_AXIS if segments else AXIS)
+        put(self, "axis", Axis.of(axis))
+        if self.static_frames is not None:
+            put(self, "static_frames", _frames(self.static_frames))
+        self._check()
+
+    @property
+    def reference_given(self) -> bool:
+        """Whether the caller chose the reference (not the default; with segments, False)."""
+        return self._given_reference
+
+    def engine(self) -> EngineSettings:
+        return EngineSettings(threshold=self.threshold, min_group=self.min_group)
+
+    def _check(self) -> None:
+        if not 0 <= self.threshold <= 1:
+            raise SettingsError(
+                f"must be between 0 and 1, got {self.threshold}", Parameter("threshold")
+            )
+        if self.min_group < 1:
+            raise SettingsError(f"must be at least 1, got {self.min_group}", Parameter("min_group"))
+        if not self.deformable_strain >= 0:
+            raise SettingsError(
+                f"must be 0 or more, got {self.deformable_strain}", Parameter("deformable_strain")
+            )
+        if self.pose_method not in POSE_METHODS:
+            raise SettingsError(
+                f"one of {', '.join(POSE_METHODS)}, got '{self.pose_method}'",
+                Parameter("pose_method"),
+            )
+        if self.segments and self.cluster is not None:
+            raise SettingsError(
+                "the cluster is the one-segment form of segments: give either, not both",
+                Parameter("cluster"),
+            )
+        names = [segment.name for segment in self.segment_list()]
+        for joint in self.joints:
+            where = Parameter("joints", joint.name)
+            for end in (joint.proximal, joint.distal):
+                if end not in names:
+                    raise SettingsError(
+                        f"no segment '{end}' (segments: {', '.join(names)}); a joint is "
+                        "PROXIMAL:DISTAL of two segments",
+                        where,
+                    )
+            if joint.proximal == joint.distal:
+                raise SettingsError(
+                    f"a joint is between two segments, got {joint.proximal} twice", where
+                )
+            check_sequence(joint.sequence, where)
+
+    def segment_list(self) -> tuple[Segment, ...]:
+        """The segments to analyse: ``segments``, or the one segment of ``cluster``."""
+        if self.segments:
+            return self.segments
+        return (Segment(CLUSTER_SEGMENT, self.cluster, self.landmarks, self.reference),)
+
+    @property
+    def static_frames_text(self) -> str | None:
+        """The static's frames as the outputs record them ('A:B'), or None for all."""
+        if self.static_frames is None:
+            return None
+        first, last = self.static_frames
+        return f"{'' if first is None else first}:{'' if last is None else last}"
+
+    def record(self) -> dict[str, Any]:
+        """The settings as a pooled report records them: selections as selection text."""
+
+        def text(markers: Markers | None) -> str | None:
+            return None if markers is None else markers.text
+
+        return {
+            "axis": self.axis.text,
+            "reference": text(self.reference),
+            "cluster": text(self.cluster),
+            "ref_frame": self.ref_frame,
+            "threshold": self.threshold,
+            "min_group": self.min_group,
+            "deformable_strain": self.deformable_strain,
+            "reference_given": self.reference_given,
+            "segments": [
+                {
+                    "name": s.name,
+                    "markers": text(s.markers),
+                    "landmarks": text(s.landmarks),
+                    "reference": text(s.reference),
+                }
+                for s in self.segments
+            ],
+            "landmarks": text(self.landmarks),
+            "joints": [
+                {"name": j.name, "proximal": j.proximal, "distal": j.distal, "sequence": j.sequence}
+                for j in self.joints
+            ],
+            "pose_method": self.pose_method,
+            "static_frames": self.static_frames_text,
+        }
+
+
+def _segments(value: Any) -> tuple[Segment, ...]:
+    """Segments from a mapping name -> markers or -> {'markers', 'landmarks', 'reference'}, or
+    from Segment objects."""
+    if not value:
+        return ()
+    if isinstance(value, Mapping):
+        entries = list(value.items())
+    else:
+        entries = [(s.name, s) for s in value]
+    out: list[Segment] = []
+    for name, spec in entries:
+        if not isinstance(name, str) or not _SEGMENT_NAME.match(name):
+            raise SettingsError(
+                f"a segment's name is a word without '=', ':' or ',', got {name!r}",
+                Parameter("segments"),
+            )
+        if any(s.name == name for s in out):
+            raise SettingsError("is given twice", Parameter("segments", name))
+        if isinstance(spec, Segment):
+            markers, landmarks, reference = spec.markers, spec.landmarks, spec.reference
+        elif isinstance(spec, Mapping):
+            unknown = set(spec) - {"markers", "landmarks", "reference"}
+            if unknown or spec.get("markers") is None:
+                raise SettingsError(
+                    "a selection of markers, or a mapping of 'markers' (required), 'landmarks' "
+                    "and 'reference'" + (f", not {', '.join(sorted(unknown))}" if unknown else ""),
+                    Parameter("segments", name),
+                )
+            markers, landmarks, reference = (spec.get(k) for k in ("markers", "landmarks",
+                                                                     "reference"))  # fmt: skip
+        else:
+            markers, landmarks, reference = spec, None, None
+        if markers is None:
+            raise SettingsError("name its markers", Parameter("segments", name))
+
+        def of(v: Any, what: str, name: str = name) -> Markers | None:
+            return None if v is None else Markers.of(v, Parameter("segments", name, what))
+
+        out.append(
+            Segment(name, of(markers, "markers"), of(landmarks, "landmarks"),
+                    of(reference, "reference"))
+        )  # fmt: skip
+    return tuple(out)
+
+
+def _landmarks(
+    segments: tuple[Segment, ...], value: Any
+) -> tuple[tuple[Segment, ...], Markers | None]:
+    """Landmarks given as segment -> markers added to each segment's own; the one-segment
+    form's landmarks (given for 'cluster', or as markers alone) apart."""
+    if value is None:
+        return segments, None
+    if isinstance(value, Markers):
+        return segments, value
+    if not isinstance(value, Mapping):
+        if segments:
+            raise SettingsError(
+                "with segments, a landmark names its segment: {SEGMENT: markers}",
+                Parameter("landmarks"),
+            )
+        return segments, Markers.of(value, Parameter("landmarks"))
+    names = [s.name for s in segments] or [CLUSTER_SEGMENT]
+    extra: dict[str, Markers] = {}
+    for name, markers in value.items():
+        if name not in names:
+            hint = "" if segments else (
+                f": without segments the one segment is named '{CLUSTER_SEGMENT}'")  # fmt: skip
+            raise SettingsError(
+                f"no segment '{name}' (segments: {', '.join(names)}){hint}",
+                Parameter("landmarks", name),
+            )
+        extra[name] = Markers.of(markers, Parameter("landmarks", name))
+    if not segments:
+        return segments, extra.get(CLUSTER_SEGMENT)
+    out = []
+    for s in segments:
+        if s.name in extra:
+            own = s.landmarks
+            s = Segment(s.name, s.markers, extra[s.name] if own is None else own + extra[s.name],
+                        s.reference)  # fmt: skip
+        out.append(s)
+    return tuple(out), None
+
+
+def _joints(value: Any) -> tuple[Joint, ...]:
+    """Joints from a mapping name -> 'PROXIMAL:DISTAL[:SEQUENCE]' or (proximal, distal[,
+    sequence]), or from Joint objects."""
+    if not value:
+        return ()
+    if not isinstance(value, Mapping):
+        return tuple(value)
+    out = []
+    for name, spec in value.items():
+        parts = spec.split(":") if isinstance(spec, str) else list(spec)
+        if len(parts) not in (2, 3) or not all(parts[:2]):
+            raise SettingsError(
+                f"'PROXIMAL:DISTAL[:SEQUENCE]' or (proximal, distal[, sequence]), got {spec!r}",
+                Parameter("joints", name),
+            )
+        sequence = parts[2] if len(parts) == 3 and parts[2] else DEFAULT_SEQUENCE
+        out.append(Joint(name, parts[0], parts[1], sequence))
+    return tuple(out)
+
+
+def _frames(value: Any) -> tuple[int | None, int | None]:
+    """The static's frames from 'A:B' or (A, B)."""
+    if isinstance(value, str):
+        frames = parse_frame_range(value)
+        return frames.start, frames.stop
+    first, last = value
+    if first is not None and last is not None and first > last:
+        raise SettingsError(
+            f"({first}, {last}) runs backwards: write ({last}, {first})", Parameter("static_frames")
+        )
+    return first, last
+
+
+def parse_frame_range(text: str, parameter: Parameter | None = None) -> slice:
+    """A frame range 'A:B' of file frame numbers, both ends included ('A:' and ':B' open).
+
+    Returns
+    -------
+    slice(A, B) of file frame numbers, either end None where open; B is included, as a lab's
+    frame ranges are (not a Python slice's half-open one).
+
+    Raises
+    ------
+    SettingsError : not two integers around a colon, or B before A.
+
+    Examples
+    --------
+    >>> from tcpe_cli.pipeline.settings import parse_frame_range
+    >>> parse_frame_range("100:250"), parse_frame_range("100:"), parse_frame_range(":250")
+    (slice(100, 250, None), slice(100, None, None), slice(None, 250, None))
+    >>> parse_frame_range("250:100")
+    Traceback (most recent call last):
+    ...
+    tcpe_cli.errors.SettingsError: static_frames=: '250:100' runs backwards: write 100:250
+    """
+    parameter = parameter or Parameter("static_frames")
+    m = _FRAME_RANGE.match(text)
+    if m is None:
+        raise SettingsError(
+            f"expected a range of file frame numbers A:B (A: or :B open), got '{text}'", parameter
+        )
+    first, last = (int(g) if g is not None else None for g in m.groups())
+    if first is not None and last is not None and first > last:
+        raise SettingsError(f"'{text}' runs backwards: write {last}:{first}", parameter)
+    return slice(first, last)
+
+
+#: The default settings.
+DEFAULTS = Settings()
