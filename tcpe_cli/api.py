@@ -12,11 +12,11 @@ from __future__ import annotations
 import json
 import os
 import warnings
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -34,7 +34,7 @@ from .output.paths import OutputPaths, output_paths
 from .output.report import report_json, report_markdown
 from .pipeline import defaults
 from .pipeline.analysis import TrialResult
-from .pipeline.settings import PAPER_REFERENCE, MarkerSelection, Settings
+from .pipeline.settings import PAPER_REFERENCE, Markers, MarkerSelection, Settings
 from .pipeline.table1 import PAPER_TABLE1, TABLE_METHODS, Report, TrialErrors, trial_report
 from .system.files import sha256_of
 from .trial import Trial
@@ -298,11 +298,14 @@ class Result:
 
         tr = self._segment(segment)
         r = tr.result
+        assert r.valid is not None  # analyse keeps the per-TCPE arrays (keep_tcpes=True)
         n_frames, n_tcpes = r.valid.shape
         columns: dict[str, Any] = {
             "frame": np.repeat(tr.trial.frames.astype(np.int64), n_tcpes),
-            "tcpe": pd.Categorical.from_codes(
-                np.tile(np.arange(n_tcpes, dtype=np.int32), n_frames), tr.tcpe_labels
+            "tcpe": pd.Categorical.from_codes(  # type: ignore[call-overload]  # pandas-stubs
+                # want an Index of categories; pandas takes any list-like (a list here)
+                np.tile(np.arange(n_tcpes, dtype=np.int32), n_frames),
+                tr.tcpe_labels,
             ),
         }
         for name, _ in TriangleTableWriter.SCHEMA_FIELDS[2:]:
@@ -425,15 +428,16 @@ class Result:
         """
         from .batching.work import save_products
 
+        out = Path(folder)
         options = replace(self._options, plots=plots, triangles=triangles)
-        _, report = save_products(self.products, folder, self.name, options)
+        _, report = save_products(self.products, out, self.name, options)
         known = len(self.report.warnings or [])
         where = f"{self._source}: " if self._source is not None else ""
         for w in (report.warnings or [])[known:]:  # what saving noticed (outputs removed)
             warnings.warn(f"{where}{w}", TcpeWarning, stacklevel=2)
         settings = self.trial_result.settings
         names = list(self.segments) if settings.segments else None
-        paths = output_paths(folder, self.name, names, bool(settings.joints))
+        paths = output_paths(out, self.name, names, bool(settings.joints))
         written = [paths.frames, paths.report_md, paths.report_json]
         written += [paths.markers] if self.products.points is not None else []
         written += [paths.joints] if self.products.joints else []
@@ -448,7 +452,7 @@ def analyse(
     source: str | os.PathLike[str] | Trial,
     *,
     axis: MarkerSelection | None = None,
-    reference: MarkerSelection | None = PAPER_REFERENCE,
+    reference: MarkerSelection | Markers | None = PAPER_REFERENCE,
     cluster: MarkerSelection | None = None,
     ref_frame: int | None = None,
     threshold: float = defaults.THRESHOLD,
@@ -591,7 +595,8 @@ def _trial_report(errors: TrialErrors, stem: str) -> Report:
     return trial_report(errors, stem, warnings=errors.warnings)
 
 
-class FailedTrial(NamedTuple):
+@dataclass(frozen=True)
+class FailedTrial:
     """A trial of a batch that could not be processed: its file, the error's message (naming
     the file) and the error itself (its class and attributes, as the worker raised it).
 
@@ -613,6 +618,9 @@ class FailedTrial(NamedTuple):
     path: Path
     error: str
     exception: TcpeError
+
+    def __iter__(self) -> Iterator[Any]:  # unpacks as (path, error)
+        return iter((self.path, self.error))
 
 
 @dataclass(frozen=True)
@@ -660,7 +668,7 @@ class TrialSummary:
     def frames(self) -> pd.DataFrame:
         """The trial's per-frame table read back from its ``<stem>.tcpe.parquet``, its metadata
         in ``DataFrame.attrs`` (as :attr:`Result.frames`)."""
-        import pyarrow.parquet as pq
+        import pyarrow.parquet as pq  # type: ignore[import-untyped]  # pyarrow ships no stubs
 
         from .output.parquet import METADATA_KEY
 
@@ -721,6 +729,8 @@ class BatchResult:
         self.failed = [
             FailedTrial(i.path, str(i.error), i.error) for i in run.items if i.error is not None
         ]
+        # run_batch writes the pooled report before it returns or raises BatchInterrupted
+        assert run.report is not None and run.report_path is not None
         self.report = TableReport(run.report)
         pooled = run.report_path
         self.report_paths = [pooled, pooled.with_suffix(".json")]
@@ -746,7 +756,7 @@ def batch(
     scheduler: str | None = None,
     out: str | os.PathLike[str] | None = None,
     axis: MarkerSelection | None = None,
-    reference: MarkerSelection | None = PAPER_REFERENCE,
+    reference: MarkerSelection | Markers | None = PAPER_REFERENCE,
     cluster: MarkerSelection | None = None,
     ref_frame: int | None = None,
     threshold: float = defaults.THRESHOLD,
@@ -871,10 +881,12 @@ def batch(
     result = BatchResult(run, plots=plots)
     for item in run.items:  # each trial's warnings, the reader's as InputFileWarning
         errors = item.errors
-        for k, w in enumerate(errors.warnings if errors is not None else []):
+        if errors is None:  # not processed: failed (in result.failed) or not run
+            continue
+        for k, w in enumerate(errors.warnings):
             category = InputFileWarning if k < errors.reader_warnings else TcpeWarning
             warnings.warn(f"{item.path}: {w}", category, stacklevel=2)
-        for seg in errors.segments or [] if errors is not None else []:
+        for seg in errors.segments or []:
             for w in seg.warnings:
                 warnings.warn(f"{item.path}: segment {seg.segment}: {w}", TcpeWarning, stacklevel=2)
     if result.failed:

@@ -168,11 +168,15 @@ def test_save_with_plots_and_figures(result, tmp_path):
     assert all(isinstance(f, Figure) for f in figures.values())
 
 
-def test_save_of_a_trial_source_says_it_needs_a_file(trial_file, tmp_path):
+def test_a_trial_source_is_saved_from_the_result_it_holds(trial_file, tmp_path):
     result = tcpe_cli.analyse(read_trial(trial_file))
-    with pytest.raises(ValueError, match="save needs a file source"):
-        result.save(tmp_path)
-    assert not list(tmp_path.iterdir())
+    written = result.save(tmp_path, plots=False)
+    assert sorted(p.name for p in written) == sorted(p.name for p in tmp_path.iterdir())
+    saved = pq.read_table(written[0])
+    for column in ("phi_true", "phi_combined"):  # the held result's values, written as they are
+        assert np.array_equal(
+            saved[column].to_numpy(), result.frames[column].to_numpy(), equal_nan=True
+        )
 
 
 def test_analysis_warnings_are_tcpe_warnings(trial_file):

@@ -136,8 +136,14 @@ def test_selections_as_lists_and_the_paper_comparison(trials, tmp_path):
     comparison = by_text.report.compare_paper()
     assert comparison.loc["combined", ("paper", "rmse")] == PAPER_TABLE1["combined"]["rmse"]
     assert comparison["here"].equals(by_text.report.to_frame())
-    with pytest.raises(SelectionError, match="'SOFT,1' can only be selected by its position"):
-        tcpe_cli.batch(one, out=tmp_path / "c", cluster=["SOFT,1", "SOFT2", "SOFT3"])
+    # a label is a label, even with a ',' in it: not in this trial, the trial fails, and its
+    # error reaches the caller whole (class and parameter), not as text to match
+    with pytest.warns(TcpeWarning, match="1 of 1 files failed"):
+        failing = tcpe_cli.batch(one, out=tmp_path / "c", cluster=["SOFT,1", "SOFT2", "SOFT3"])
+    (failed,) = failing.failed
+    assert isinstance(failed.exception, SelectionError)
+    assert failed.exception.parameter.render("cli") == "--cluster"
+    assert failed.exception.path == failed.path and "cluster=: no marker 'SOFT,1'" in failed.error
     with pytest.raises(SelectionError, match="index -1 is negative"):
         tcpe_cli.batch(one, out=tmp_path / "c", cluster=[-1, 5, 6])
     with pytest.raises(InputFileError, match="no such file or folder"):

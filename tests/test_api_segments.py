@@ -151,12 +151,12 @@ def test_save_writes_what_tcpe_run_writes(result, written, tmp_path):
             )
 
 
-def test_a_static_trial_object_is_analysed_but_not_saved(tmp_path):
+def test_a_static_trial_object_is_analysed_and_saved_from_the_result(tmp_path):
     static = read_trial(STATIC)
     result = tcpe_cli.analyse(MOTION, segments={"thigh": THIGH}, static=static)
     assert result.metadata["static"]["source"] == STATIC.name
-    with pytest.raises(ValueError, match="save needs a file source"):
-        result.save(tmp_path)
+    written = result.save(tmp_path, plots=False)
+    assert all(p.is_file() for p in written) and written[0].name.endswith(".tcpe.parquet")
 
 
 def test_api_settings_errors_are_the_commands():
@@ -164,7 +164,7 @@ def test_api_settings_errors_are_the_commands():
         tcpe_cli.analyse(
             MOTION, segments={"thigh": THIGH, "shank": SHANK}, joints={"knee": "femur:shank"}
         )
-    with pytest.raises(tcpe_cli.SettingsError, match="--landmark shank=...: no segment .shank."):
+    with pytest.raises(tcpe_cli.SettingsError, match=r"landmarks\['shank'\]: no segment .shank."):
         tcpe_cli.analyse(MOTION, segments={"thigh": THIGH}, landmarks={"shank": "LANK"})
     with pytest.raises(tcpe_cli.SelectionError, match="LF09"):
         tcpe_cli.analyse(MOTION, segments={"thigh": ["LF01", "LF02", "LF09"]}, static=STATIC)

@@ -145,7 +145,7 @@ def test_threads_give_the_same_outputs_and_must_be_positive(trials, tmp_path):
     for command in ("run", "batch"):
         result = invoke(command, trials / "short.c3d", "--out", tmp_path / "bad", "--threads", 0)
         assert result.exit_code == 2
-        assert "--threads must be at least 1, got 0" in result.output
+        assert "--threads: must be at least 1, got 0" in result.output
     assert not (tmp_path / "bad").exists()
 
 
@@ -253,9 +253,9 @@ def test_run_says_what_is_wrong_with_its_options_before_what_is_wrong_with_the_f
     truncated = tmp_path / "truncated.c3d"
     truncated.write_bytes((trials / "short.c3d").read_bytes()[:3000])
     cases = [
-        (["--parse-timeout", "0"], "--parse-timeout must be more than 0"),
-        (["--threshold", "2"], "--threshold must be between 0 and 1"),
-        (["--threads", "0"], "--threads must be at least 1"),
+        (["--parse-timeout", "0"], "--parse-timeout: must be more than 0"),
+        (["--threshold", "2"], "--threshold: must be between 0 and 1"),
+        (["--threads", "0"], "--threads: must be at least 1"),
         ([], "truncated"),
     ]
     for options, message in cases:

@@ -631,7 +631,7 @@ import resource, sys
 import numpy as np
 from tcpe_cli.io import write_vicon_csv
 from tcpe_cli.pipeline import Settings
-from tcpe_cli.run import RunOptions, process_file
+from tcpe_cli.batching.work import RunOptions, process_file
 from tcpe_cli.simulate import simulate_trial
 from tcpe_cli.trial import Trial
 path, out, plots = sys.argv[1], sys.argv[2], sys.argv[3] == "1"

@@ -26,7 +26,7 @@ write_vicon_csv(Trial(base.labels, points, 120.0), sys.argv[1], subject="Pendulu
 """
 RUN = """
 import resource, sys
-from tcpe_cli.run import RunOptions, process_file
+from tcpe_cli.batching.work import RunOptions, process_file
 from tcpe_cli.pipeline import Settings
 process_file(sys.argv[1], sys.argv[2], Settings(), RunOptions(plots=False, triangles=True))
 print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)

@@ -96,7 +96,7 @@ def test_too_many_threads_is_said_once(trial, tmp_path):
 def test_progress_alone_does_not_make_the_engine_build_per_tcpe_arrays(
     trial, tmp_path, monkeypatch
 ):
-    from tcpe_cli import pipeline
+    from tcpe_cli.pipeline import analysis as pipeline
 
     asked = []
     real = pipeline.iter_chunks

@@ -106,7 +106,7 @@ def test_out_that_is_a_file_is_one_line(trial, tmp_path):
 
 
 def test_an_interrupted_run_leaves_no_staging_folder(trial, tmp_path, monkeypatch):
-    from tcpe_cli import run
+    from tcpe_cli.batching import work as run
 
     def interrupt(*args, **kwargs):
         raise KeyboardInterrupt
@@ -240,7 +240,7 @@ def test_a_signal_during_the_move_leaves_a_complete_trial_its_caller_can_report(
     import os
     import signal
 
-    from tcpe_cli import run
+    from tcpe_cli.batching import work as run
     from tcpe_cli.system import files
 
     real = os.replace

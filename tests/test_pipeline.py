@@ -86,16 +86,14 @@ def test_usage_errors():
         select(Trial(trial.labels, pts, 120.0), Settings())
     with pytest.raises(SettingsError, match="threshold"):
         Settings(threshold=2)
-    with pytest.raises(
-        SettingsError, match="3-marker cluster has 1 TCPE, fewer than --min-group 3"
-    ):
+    with pytest.raises(SettingsError, match="3-marker cluster has 1 TCPE, fewer than min_group=3"):
         select(trial, Settings(cluster="S1,S2,S3"))
     with pytest.raises(SettingsError, match="5-marker cluster has 10 TCPEs"):
         select(trial, Settings(cluster="markers5-9", min_group=20))
     wide = Trial(
         [f"M{k}" for k in range(26)], np.random.default_rng(1).normal(size=(3, 26, 3)), 100.0
     )
-    with pytest.raises(SelectionError, match="22 markers .1,540 TCPEs.*name them with --cluster"):
+    with pytest.raises(SelectionError, match="22 markers .1,540 TCPEs.*name them with cluster"):
         select(wide, Settings())
     assert len(select(wide, Settings(cluster="markers5-26")).cluster) == 22
 

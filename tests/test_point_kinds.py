@@ -171,7 +171,7 @@ def test_a_model_output_in_a_selection_is_refused_naming_its_kind(outputs_file, 
 
 def test_a_model_output_as_the_axis_is_refused(outputs_file):
     trial = read_trial(outputs_file)
-    with pytest.raises(SelectionError, match="--axis: 'Pend:LKneeAngles' is an angle"):
+    with pytest.raises(SelectionError, match="axis=: 'Pend:LKneeAngles' is an angle"):
         parse_axis("AXIS1,LKneeAngles", trial.labels, others=trial.other_points)
 
 

@@ -233,7 +233,7 @@ def test_default_reference_that_is_not_rigid_is_refused():
     assert not Settings().reference_given
     refused = (
         "default rigid reference, markers1-4 .RFT1, RFT2, RFT3, RSK1., is not rigid"
-        ".*--reference LABELS.*--reference none"
+        ".*reference=LABELS.*reference=None"
     )
     with pytest.raises(SelectionError, match=refused):
         prepare(trial, Settings(cluster="RTH1,RTH2,RTH3,RSK2"))
@@ -244,7 +244,7 @@ def test_default_reference_that_is_not_rigid_is_refused():
 
 def test_a_named_reference_that_is_not_rigid_is_warned_about():
     trial = read_trial(PC_REAL)
-    named = Settings(cluster="RTH1,RTH2,RTH3,RSK2", reference="markers1-4", reference_given=True)
+    named = Settings(cluster="RTH1,RTH2,RTH3,RSK2", reference="markers1-4")  # passed: chosen
     tr = analyse_trial(trial, named)
     note = [w for w in tr.warnings if w.startswith("the reference markers are not rigid")]
     assert len(note) == 1 and "between RFT1 and RSK1" in note[0] and "41.1 mm" in note[0]
@@ -304,7 +304,7 @@ def test_collinear_reference_markers_are_not_called_missing():
     points[120:, 2] = (points[120:, 0] + points[120:, 1]) / 2  # collinear only from frame 121
     points[120:, 3] = 0.25 * points[120:, 0] + 0.75 * points[120:, 1]
     points[60:90, 2:4] = np.nan  # and fewer than 3 reference markers in 30 frames
-    tr = analyse_trial(with_points(trial, points), Settings(reference_given=True))
+    tr = analyse_trial(with_points(trial, points), Settings(reference="markers1-4"))
     note = [w for w in tr.warnings if "had no true angle" in w]
     expected = (
         "150 of 240 frames had no true angle (30 with fewer than 3 reference markers "
@@ -319,7 +319,7 @@ def test_axis_markers_never_seen_together_are_named():
     points[::2, 0] = np.nan
     points[1::2, 1] = np.nan
     with pytest.raises(
-        SettingsError, match="--axis: AX1 and AX2 are never visible in the same frame"
+        SettingsError, match="axis=: AX1 and AX2 are never visible in the same frame"
     ) as raised:
         select(with_points(trial, points), Settings())
     assert "--ref-frame" not in str(raised.value)
@@ -338,16 +338,16 @@ def test_reference_none_is_not_advised_when_given():
     with pytest.raises(SettingsError, match="S2 is missing in every frame") as raised:
         select(with_points(trial, points), Settings(reference=None))
     assert "--reference" not in str(raised.value)
-    with pytest.raises(SettingsError, match="--reference none"):
+    with pytest.raises(SettingsError, match="reference=None"):
         select(with_points(trial, points), Settings())
 
 
 def test_three_marker_refusal_suggests_min_group_1():
     with pytest.raises(
-        SettingsError, match="fewer than --min-group 3: no group can be formed; use --min-group 1"
+        SettingsError, match="fewer than min_group=3: no group can be formed; use min_group=1"
     ):
         select(pendulum(), Settings(cluster="S1,S2,S3"))
-    with pytest.raises(SettingsError, match="use --min-group 4 or less"):
+    with pytest.raises(SettingsError, match="use min_group=4 or less"):
         select(pendulum(), Settings(cluster="S1,S2,S3,S4", min_group=5))
 
 

@@ -19,6 +19,7 @@ from collections.abc import Callable, Iterable
 from contextlib import ExitStack
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 from ..errors import InputFileError, InputFileWarning, SettingsError, TcpeError
 from ..output.paths import output_paths
@@ -44,7 +45,7 @@ TRIAL_SUFFIXES = (".c3d", ".csv")
 MAX_LOCKS = 64
 
 
-def find_trials(paths: Iterable[str | Path]) -> list[tuple[Path, Path]]:
+def find_trials(paths: Iterable[str | os.PathLike[str]]) -> list[tuple[Path, Path]]:
     """Trial files under the given files and folders: (file, the folder it is relative to).
 
     Folders are searched recursively for .c3d and .csv files (any case), in sorted order.
@@ -168,6 +169,10 @@ class BatchInterrupted(KeyboardInterrupt):
         self.signal_name = signal.Signals(signum).name
         self.exit_status = 128 + signum
 
+    #: Set by :func:`tcpe_cli.api.batch` before it re-raises: its BatchResult (a higher layer's
+    #: type, which this module may not name).
+    batch_result: Any
+
 
 def _plan(trials: list[tuple[Path, Path]], out: Path | None) -> list[BatchItem]:
     """Each trial's output folder, its path relative to the batch's root and its output stem.
@@ -266,7 +271,7 @@ def _lock_folders(
     file descriptor)."""
     if out is not None:
         return [out]
-    roots = {root.resolve(): root for _, root in trials}
+    roots: dict[Path, Path | None] = {root.resolve(): root for _, root in trials}
     if len(roots) > MAX_LOCKS:
         try:
             roots = {Path(os.path.commonpath(list(roots))): None}
@@ -279,10 +284,10 @@ def _lock_folders(
 
 
 def run_batch(
-    paths: Iterable[str | Path],
+    paths: Iterable[str | os.PathLike[str]],
     settings: Settings,
     *,
-    out: str | Path | None = None,
+    out: str | os.PathLike[str] | None = None,
     jobs: int | None = None,
     options: RunOptions | None = None,
     progress: Callable[[BatchItem, int, int], None] | None = None,
@@ -431,8 +436,8 @@ def _process(items, settings, options, jobs, progress, scheduler, notify) -> Non
                     finish(running, interrupt.completed)  # its outputs were in place already
                 elif running is not None:
                     running.stopped = True
-            if interrupts.signals:
-                raise _Stopped(interrupts.first)
+            if (first := interrupts.first) is not None:
+                raise _Stopped(first)
     else:
         workers = min(jobs, len(todo))
         threads = options.threads or max(1, available_cores() // workers)
@@ -458,8 +463,8 @@ def _process(items, settings, options, jobs, progress, scheduler, notify) -> Non
             )
         for item in run.stopped:
             item.stopped = True
-        if interrupts.signals:
-            raise _Stopped(interrupts.first)
+        if (first := interrupts.first) is not None:
+            raise _Stopped(first)
 
 
 def _write_pooled(
@@ -468,11 +473,13 @@ def _write_pooled(
     """The pooled report of the finished trials, with their paths and the settings; marked
     partial with the trials not processed when the batch was interrupted."""
     items = result.items
-    ok = [i for i in items if i.errors is not None]
+    finished = [(i, i.errors) for i in items if i.errors is not None]
+    ok = [i for i, _ in finished]
     # the report names settings as the command line does, whichever door wrote it
     failures = [(str(i.path), i.error.render("cli")) for i in items if i.error is not None]
-    report = pooled_report([i.errors for i in ok], failures)
+    report = pooled_report([errors for _, errors in finished], failures)
     for segment in [report, *(report.segments or {}).values()]:  # each pooled segment's too
+        assert segment.trials is not None  # pooled_report lists the trials of each it makes
         for trial, item in zip(segment.trials, ok):
             trial.path = item.rel
     report.settings = settings.record()

@@ -99,7 +99,9 @@ class RunProgress(Protocol):
         """The engine has finished the trial's first ``frames_done`` frames."""
 
 
-def _each(listeners: list[Callable[[ClusterResult], None]]):
+def _each(
+    listeners: list[Callable[[ClusterResult], None]],
+) -> Callable[[ClusterResult], None] | None:
     """One on_chunk callback that calls every listener in turn; None for none."""
     if not listeners:
         return None
@@ -295,6 +297,8 @@ def _write_products(
     if options.export:
         from ..pipeline.bodies import export_points
 
+        # an export asks for the poses (poses_asked), so the points were reconstructed
+        assert products.points is not None
         exported = export_points(trial, products.points)
     if "c3d" in options.export:
         from ..output.c3d_export import write_c3d_export  # ezc3d only when exporting
@@ -387,7 +391,7 @@ def _run_segment(
     trial = analysis.trial
     triangles = options.triangles
     with ExitStack() as stack:
-        listeners = []
+        listeners: list[Callable[[ClusterResult], None]] = []
         if triangles:  # streamed chunk by chunk while the engine runs
             listeners.append(
                 stack.enter_context(

@@ -14,7 +14,7 @@ import traceback
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any, cast
 
 import typer
 
@@ -23,6 +23,9 @@ from ..errors import SelectionError, SettingsError, TcpeError
 from ..pipeline import defaults
 
 if TYPE_CHECKING:
+    from rich.progress import Progress, TaskID
+    from typer._click.exceptions import UsageError
+
     from ..pipeline.settings import Markers, Settings
 
 #: The exit status of each error class, the first that matches: wrong usage (a selection or
@@ -99,11 +102,11 @@ def _file_warnings_as_lines() -> None:
 
 @contextmanager
 def _about(file: Path) -> Iterator[None]:
-    """Name the file in an error raised within that names none (a trial's settings that do
-    not fit it)."""
+    """Name the file in a selection or settings error raised within (the settings that do not
+    fit the trial; they name no file)."""
     try:
         yield
-    except TcpeError as exc:
+    except (SelectionError, SettingsError) as exc:
         exc.about(file)
         raise
 
@@ -507,7 +510,8 @@ class _RunProgress:
     def __init__(self, file: Path, threads: int | None, console=None):
         self.file, self.threads = file, threads
         self.console = console  # None: rich's console on stderr, where stderr is a terminal
-        self.bar = self.task = None
+        self.bar: Progress | None = None
+        self.task: TaskID | None = None
 
     def __enter__(self):
         return self
@@ -546,6 +550,7 @@ class _RunProgress:
 
     def advanced(self, frames_done: int, n_frames: int) -> None:
         if self.bar is not None:
+            assert self.task is not None  # added with the bar
             self.bar.update(self.task, completed=frames_done)
 
     def __exit__(self, *exc) -> None:
@@ -591,7 +596,9 @@ def _print_report(report) -> None:
         for name, segment in (report.segments or {}).items():
             _echo(f"segment {name}: {summary_line(segment)}")
             _echo(table_markdown(segment))
-        poses = next((seg.poses for seg in (report.segments or {}).values() if seg.poses), {})
+        poses: dict[str, Any] = next(
+            (seg.poses for seg in (report.segments or {}).values() if seg.poses), {}
+        )
         pose_method = poses.get("pose_method", "combined")
         for name, j in (report.joints or {}).items():
             rows = j["methods"]
@@ -727,8 +734,8 @@ def batch(
         )
     for item in result.items:  # each trial's warnings once, after the progress lines
         errors = item.errors
-        segments = {} if errors is None else {e.segment: e for e in errors.segments or []}
-        for w in _all_warnings(errors.warnings, segments) if errors is not None else []:
+        by_segment = {} if errors is None else {e.segment: e for e in errors.segments or []}
+        for w in _all_warnings(errors.warnings, by_segment) if errors is not None else []:
             typer.echo(f"tcpe: warning: {item.path}: {w}", err=True)
     for item in result.failures:
         typer.echo(
@@ -783,7 +790,7 @@ def simulate(
 
 
 # click's UsageError, whichever click typer carries: the base of typer.BadParameter
-_UsageError = typer.BadParameter.__mro__[1]
+_UsageError = cast("type[UsageError]", typer.BadParameter.__mro__[1])
 
 
 #: What the reports' few non-ASCII characters become where the terminal cannot show them.

@@ -213,6 +213,7 @@ def select(
             trial, settings, segment, cluster, reference, axis_markers, vector, landmarks, measured
         )
     X = selection.configuration
+    assert X is not None  # both selections hold the cluster's reference configuration
     sv = np.linalg.svd(X - X.mean(0), compute_uv=False)
     where = (
         "the static trial" if static is not None else f"the reference frame {selection.ref_frame}"
@@ -224,6 +225,7 @@ def select(
         )
     if reference:
         Y = selection.true_configuration
+        assert Y is not None  # held wherever there are truth markers
         sv = np.linalg.svd(Y - Y.mean(0), compute_uv=False)
         if not sv[1] > COLLINEAR_TOL * sv[0]:  # no true rotation in any frame (eq. 23)
             raise SettingsError(
@@ -328,8 +330,8 @@ def _frame_selection(
         gone = [labels[i] for i, ok in zip(selected, visible[ref_index]) if not ok]
         if gone:
             raise SettingsError(
-                f"{settings.ref_frame}: {', '.join(gone)} missing in that frame",
-                Parameter("ref_frame"),
+                f"{mention('ref_frame', settings.ref_frame)}: {', '.join(gone)} missing in that "
+                "frame"
             )
     if vector is None:
         vector = _axis_from_markers(trial, axis_markers)

@@ -15,7 +15,7 @@ import numbers
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -314,6 +314,29 @@ class Settings:
     static_frames: tuple[int | None, int | None] | None = None
     #: How the settings were given where the outputs record them (the pooled report).
     _given_reference: bool = field(default=False, repr=False, compare=False)
+
+    if TYPE_CHECKING:
+        # What the generated __init__ takes: the values as given, before __post_init__
+        # normalizes them into the fields' types (the defaults are the fields').
+        def __init__(
+            self,
+            axis: str | Sequence[Any] | Axis | None = ...,
+            reference: MarkerSelection | Markers | None = ...,
+            cluster: MarkerSelection | Markers | None = ...,
+            ref_frame: int | None = ...,
+            threshold: float = ...,
+            min_group: int = ...,
+            deformable_strain: float = ...,
+            segments: Mapping[str, Any] | Sequence[Segment] | None = ...,
+            landmarks: Mapping[str, MarkerSelection | Markers]
+            | MarkerSelection
+            | Markers
+            | None = ...,
+            joints: Mapping[str, str | Sequence[str]] | Sequence[Joint] | None = ...,
+            pose_method: str = ...,
+            static_frames: str | Sequence[int | None] | None = ...,
+            _given_reference: bool = ...,
+        ) -> None: ...
 
     def __post_init__(self) -> None:
         put = object.__setattr__
