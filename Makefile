@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 
-.PHONY: demo gait test lint bench reproduce sample-data clean
+.PHONY: demo gait test test-fast lint bench reproduce sample-data clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -28,8 +28,13 @@ reproduce: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow"
+
 lint: $(STAMP)
 	$(BIN)/python -m ruff check tcpe_cli tests benchmarks
+	$(BIN)/python -m ruff format --check tcpe_cli tests benchmarks
+	$(BIN)/python -m mypy tcpe_cli
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_engine.py
