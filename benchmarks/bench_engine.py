@@ -109,8 +109,8 @@ def bench_engine(scale: float, repeat: int) -> None:
 
 
 def bench_batch(sample: Path) -> None:
-    from tcpe_cli.batching import RunOptions, find_trials, run_batch
-    from tcpe_cli.pipeline import Settings
+    from tcpe_cli.batching.runner import RunOptions, find_trials, run_batch
+    from tcpe_cli.pipeline.settings import Settings
 
     n = len(find_trials([sample]))
     print()
