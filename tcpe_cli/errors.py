@@ -67,6 +67,7 @@ class Parameter:
     name : the Python parameter ('cluster', 'min_group', 'segments', 'landmarks', 'joints').
     key : the entry of a mapping parameter: a segment's or a joint's name.
     field : within a segment: 'markers', 'landmarks' or 'reference'.
+    value : the value given, where the message names it (``ref_frame=4``, ``--ref-frame 4``).
 
     Examples
     --------
@@ -81,6 +82,7 @@ class Parameter:
     name: str
     key: str | None = None
     field: str | None = None
+    value: str | None = None
 
     def render(self, style: Style = "python") -> str:
         """The setting as the Python API (``segments['thigh']``) or the command line
@@ -93,6 +95,15 @@ class Parameter:
             return f"{_FIELD_FLAGS[self.field or 'markers']} {self.key}"
         flag = _FLAGS.get(self.name, "--" + self.name.replace("_", "-"))
         return flag if self.key is None else f"{flag} {self.key}"
+
+    def heading(self, style: Style = "python") -> str:
+        """The setting at the head of an error's line: ``cluster=`` (a keyword argument),
+        ``segments['thigh']`` (an entry of one) or ``--cluster``; with its value where the
+        error names it (``ref_frame=4``, ``--ref-frame 4``)."""
+        if self.value is not None:
+            return self.render_value(self.value, style)
+        plain = style == "python" and self.key is None
+        return self.render(style) + ("=" if plain else "")
 
     def render_value(self, value: str, style: Style = "python") -> str:
         """The setting with a value: ``min_group=1`` or ``--min-group 1`` (``'none'`` is
@@ -187,11 +198,7 @@ class TcpeError(Exception):
             if self.line is not None:
                 where += f", line {self.line}"
             where += ": "
-        what = ""
-        if self.parameter is not None:
-            what = self.parameter.render(style) + ("=" if style == "python" else "") + ": "
-            if style == "python" and self.parameter.key is not None:
-                what = self.parameter.render(style) + ": "
+        what = "" if self.parameter is None else f"{self.parameter.heading(style)}: "
         return where + what + _mentions(self.message, style)
 
     def __str__(self) -> str:

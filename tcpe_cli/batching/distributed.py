@@ -11,7 +11,7 @@ import contextlib
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from ..errors import SettingsError
+from ..errors import Parameter, SettingsError
 
 __all__ = ["SCHEMES", "check_address", "run_on_dask"]
 
@@ -34,7 +34,7 @@ def check_address(address: str) -> str:
     >>> check_address("tcp://")
     Traceback (most recent call last):
     ...
-    tcpe_cli.errors.SettingsError: --scheduler 'tcp://': expected tcp://HOST:PORT, such as tcp://127.0.0.1:8786, found nothing
+    tcpe_cli.errors.SettingsError: scheduler='tcp://': expected tcp://HOST:PORT, such as tcp://127.0.0.1:8786, found nothing
     """
     scheme, sep, rest = address.strip().partition("://")
     if not sep:
@@ -42,13 +42,15 @@ def check_address(address: str) -> str:
     scheme = scheme.lower()
     if scheme in ("http", "https"):
         raise SettingsError(
-            f"--scheduler {address!r}: expected the scheduler's address, tcp://HOST:PORT (the "
-            "scheduler prints it; 8786 by default), found an HTTP address (the dashboard's?)"
+            "expected the scheduler's address, tcp://HOST:PORT (the scheduler prints it; 8786 "
+            "by default), found an HTTP address (the dashboard's?)",
+            Parameter("scheduler", value=repr(address)),
         )
     if scheme not in SCHEMES:
         raise SettingsError(
-            f"--scheduler {address!r}: expected an address tcp://HOST:PORT (or "
-            f"{', '.join(s + '://' for s in SCHEMES[1:])}), found the scheme {scheme}://"
+            f"expected an address tcp://HOST:PORT (or "
+            f"{', '.join(s + '://' for s in SCHEMES[1:])}), found the scheme {scheme}://",
+            Parameter("scheduler", value=repr(address)),
         )
     host, colon, port = rest.rpartition(":")
     if host.startswith("[") and host.endswith("]"):  # [::1]:8786
@@ -56,8 +58,9 @@ def check_address(address: str) -> str:
     found = f"found {rest!r}" if rest else "found nothing"
     if not (colon and host and port.isdigit() and 0 < int(port) < 65536) or "/" in host:
         raise SettingsError(
-            f"--scheduler {address!r}: expected {scheme + '://' if sep else '[tcp://]'}HOST:PORT, "
-            f"such as {scheme}://127.0.0.1:8786, {found}"
+            f"expected {scheme + '://' if sep else '[tcp://]'}HOST:PORT, "
+            f"such as {scheme}://127.0.0.1:8786, {found}",
+            Parameter("scheduler", value=repr(address)),
         )
     return address
 
@@ -81,13 +84,15 @@ def run_on_dask(
     try:
         from dask.distributed import Client, as_completed
     except ImportError as exc:
-        raise SettingsError("--scheduler needs Dask: pip install 'tcpe-cli[dask]'") from exc
+        raise SettingsError("needs Dask: pip install 'tcpe-cli[dask]'", "scheduler") from exc
     try:
         client = Client(address, timeout=connect_timeout)
     except OSError as exc:
-        raise SettingsError(f"--scheduler {address}: cannot connect: {exc}") from exc
+        raise SettingsError(
+            f"cannot connect: {exc}", Parameter("scheduler", value=address)
+        ) from exc
     except ValueError as exc:  # an address Dask does not take, though of the right form
-        raise SettingsError(f"--scheduler {address}: {exc}") from exc
+        raise SettingsError(str(exc), Parameter("scheduler", value=address)) from exc
     pending = {}
     try:
         for item, args in tasks:

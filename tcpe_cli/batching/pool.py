@@ -31,7 +31,7 @@ from multiprocessing.connection import Connection, wait
 from typing import Any
 
 from ..system.files import signals_held
-from ..system.process import Interrupts, exit_on_sigterm
+from ..system.process import AfterWork, Interrupts, exit_on_sigterm
 
 __all__ = ["PoolRun", "run_in_workers"]
 
@@ -58,10 +58,9 @@ def _worker_main(conn: Connection, lifeline: Connection, work: Callable[..., Any
         while (args := conn.recv()) is not None:
             try:
                 result = work(*args)
-            except (KeyboardInterrupt, SystemExit) as interrupt:
-                if hasattr(interrupt, "completed"):  # the task ended before the signal came in
-                    with signals_held():
-                        conn.send(interrupt.completed)
+            except AfterWork as interrupt:  # the task ended before the signal came in
+                with signals_held():
+                    conn.send(interrupt.completed)
                 raise
             # a stop that comes while a finished task's result is sent waits until it is sent
             # whole: cut short, the parent would lose a trial whose outputs are in place

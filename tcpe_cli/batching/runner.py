@@ -21,12 +21,12 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputFileError, InputFileWarning, SettingsError, TcpeError
+from ..errors import InputFileError, InputFileWarning, SettingsError, TcpeError, mention
 from ..output.paths import output_paths
 from ..output.report import write_report
 from ..pipeline.settings import Settings
 from ..pipeline.table1 import Report, TrialErrors, pooled_report
-from ..system.process import Interrupts, Terminated, available_cores
+from ..system.process import AfterWork, Interrupts, Terminated, available_cores
 from .locks import folder_lock
 from .pool import run_in_workers
 from .work import RunOptions, process_file
@@ -241,9 +241,8 @@ def _work(
             return process_file(path, out_dir, settings, options, stem=stem, source_name=rel)[
                 0
             ], None
-    except (KeyboardInterrupt, SystemExit) as interrupt:
-        if hasattr(interrupt, "completed"):  # the outputs were in place before the signal
-            interrupt.completed = (interrupt.completed[0], None)
+    except AfterWork as interrupt:  # the outputs were in place before the signal
+        interrupt.completed = (interrupt.completed[0], None)
         raise
     except TcpeError as exc:
         return None, exc.about(path)
@@ -357,7 +356,8 @@ def run_batch(
                 )
             if not trials:
                 raise InputFileError(
-                    "no trial found besides the static trial (--static)", ", ".join(map(str, paths))
+                    f"no trial found besides the static trial ({mention('static')})",
+                    ", ".join(map(str, paths)),
                 )
     items = _plan(trials, out_path)
     report_dir = out_path if out_path is not None else Path.cwd()
@@ -432,7 +432,7 @@ def _process(items, settings, options, jobs, progress, scheduler, notify) -> Non
             except (KeyboardInterrupt, Terminated) as interrupt:
                 if not interrupts.signals:
                     raise
-                if running is not None and hasattr(interrupt, "completed"):
+                if running is not None and isinstance(interrupt, AfterWork):
                     finish(running, interrupt.completed)  # its outputs were in place already
                 elif running is not None:
                     running.stopped = True

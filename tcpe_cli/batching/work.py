@@ -31,6 +31,7 @@ from ..pipeline.analysis import Analysis, TrialResult
 from ..pipeline.settings import Settings
 from ..pipeline.table1 import Report, TrialErrors, trial_report
 from ..system.files import OutputSet, output_set, sha256_of
+from ..system.process import after_work
 from ..trial import Trial
 
 if TYPE_CHECKING:
@@ -187,9 +188,10 @@ def process_file(
     except (KeyboardInterrupt, SystemExit) as interrupt:
         # a signal held back while the set moved into place arrives once it is there: the
         # trial is complete, and its caller (a batch worker) can still report it
-        if done is not None:
-            interrupt.completed = done  # type: ignore[union-attr]
-        raise
+        stop = None if done is None else after_work(interrupt, done)
+        if stop is None:
+            raise
+        raise stop from interrupt
     return done
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..engine import METHODS
-from ..errors import SettingsError
+from ..errors import Parameter, SettingsError, mention
 from ..kinematics.joints import cardan_angles, joint_rotation
 from ..kinematics.poses import artefact_distance, pose_errors, reconstruct, rms_and_max
 from .analysis import TrialResult
@@ -263,10 +263,11 @@ def export_points(trial, points: Sequence[SegmentPoints]) -> ExportedPoints:
             if p.kinds[k] == "marker":
                 if label in owner:
                     raise SettingsError(
-                        f"--export: {label} is a marker of segments {owner[label]} and "
+                        f"{label} is a marker of segments {owner[label]} and "
                         f"{p.segment}, whose reconstructions of it differ; an exported "
                         "trajectory has one: give each marker to one segment's cluster (and "
-                        "make it a --landmark of the other)"
+                        f"make it a landmark of the other: {mention('landmarks')})",
+                        Parameter("export"),
                     )
                 owner[label] = p.segment
                 replaced[label] = p.reconstructed[:, k]

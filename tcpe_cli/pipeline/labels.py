@@ -154,32 +154,25 @@ def parse_selection(
     labels = tuple(labels)
     others = others or {}
     indices: list[int] = []
-    k = 0
-    while k < len(markers.items):
-        item, token = markers.items[k], markers.written[k]
-        n_token = 1
-        while k + n_token < len(markers.items) and token and markers.written[k + n_token] == token:
-            n_token += 1  # the indices of one range token
-        if isinstance(item, int) and token and token in labels:
-            indices.append(labels.index(token))  # a label that reads as a range: the label
-        elif isinstance(item, int):
-            span = markers.items[k : k + n_token] if token else (item,)
-            n_token = len(span)
-            if any(not 0 <= int(i) < len(labels) for i in span):
-                if token:
-                    raise _error(
-                        f"'{token}' is out of range: this trial has markers 1-{len(labels)}", where
-                    )
-                raise _error(
-                    f"index {item} is out of range: this trial has markers 0-"
-                    f"{len(labels) - 1} (0-based)",
-                    where,
-                )
-            indices.extend(int(i) for i in span)
+    for token in markers.tokens:
+        if isinstance(token, str):
+            indices.append(_find_label(token, labels, where, others))
+            continue
+        written, span = token
+        if written in labels:  # a label that reads as a range ('markers3'): the label
+            indices.append(labels.index(written))
+        elif all(0 <= i < len(labels) for i in span):
+            indices.extend(span)
+        elif written:
+            raise _error(
+                f"'{written}' is out of range: this trial has markers 1-{len(labels)}", where
+            )
         else:
-            n_token = 1
-            indices.append(_find_label(item, labels, where, others))
-        k += n_token
+            raise _error(
+                f"index {span[0]} is out of range: this trial has markers 0-"
+                f"{len(labels) - 1} (0-based)",
+                where,
+            )
     seen: set[int] = set()
     for i in indices:
         if i in seen:

@@ -323,15 +323,15 @@ def _frame_selection(
         ref_index = settings.ref_frame - trial.first_frame
         if not 0 <= ref_index < trial.n_frames:
             raise SettingsError(
-                f"{settings.ref_frame} is outside the trial's frames "
+                f"outside the trial's frames "
                 f"{trial.first_frame}-{trial.first_frame + trial.n_frames - 1}",
-                Parameter("ref_frame"),
+                Parameter("ref_frame", value=str(settings.ref_frame)),
             )
         gone = [labels[i] for i, ok in zip(selected, visible[ref_index]) if not ok]
         if gone:
             raise SettingsError(
-                f"{mention('ref_frame', settings.ref_frame)}: {', '.join(gone)} missing in that "
-                "frame"
+                f"{', '.join(gone)} missing in that frame",
+                Parameter("ref_frame", value=str(settings.ref_frame)),
             )
     if vector is None:
         vector = _axis_from_markers(trial, axis_markers)

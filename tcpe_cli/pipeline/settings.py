@@ -6,7 +6,7 @@ thigh=LF01,LF02`` into ``segments={"thigh": "LF01,LF02"}``). A marker selection 
 labels and 0-based indices, or the selection text the command line takes (``"markers5-11"``,
 ``"LTHI,LKNE"``), parsed here into :class:`Markers` before any trial is seen; what does not fit
 a trial is found when the settings are resolved against it (:func:`~.selection.select`). Every
-default is written once, as a field's default: :data:`DEFAULTS`.
+default is written once, in :mod:`.defaults`.
 """
 
 from __future__ import annotations
@@ -72,9 +72,9 @@ class Markers:
 
     Attributes
     ----------
-    items : labels (str) and 0-based marker indices (int), in the order given.
-    written : how each item was written, for messages: its token in the selection text
-        (``'markers5-11'`` for each of its indices), or '' for an item of a list.
+    tokens : what was given, in order: a label (str), or the 0-based indices of a position
+        range with how it was written (``('markers5-7', (4, 5, 6))``; ``''`` for an index of a
+        list), for messages in the form the caller used.
     text : the selection as selection text, as the outputs record it.
 
     Examples
@@ -86,9 +86,16 @@ class Markers:
     'markers5,LKNE'
     """
 
-    items: tuple[str | int, ...]
-    written: tuple[str, ...]
+    tokens: tuple[str | tuple[str, tuple[int, ...]], ...]
     text: str
+
+    @property
+    def items(self) -> tuple[str | int, ...]:
+        """Labels (str) and 0-based marker indices (int), in the order given."""
+        out: list[str | int] = []
+        for token in self.tokens:
+            out.extend([token] if isinstance(token, str) else token[1])
+        return tuple(out)
 
     @classmethod
     def of(cls, value: MarkerSelection | Markers, parameter: Parameter | None = None) -> Markers:
@@ -105,52 +112,47 @@ class Markers:
             return cls._parse(value, parameter)
         if isinstance(value, np.ndarray):
             value = value.tolist()
-        items: list[str | int] = []
+        tokens: list[str | tuple[str, tuple[int, ...]]] = []
         for item in value:
             if isinstance(item, numbers.Integral) and not isinstance(item, bool):
                 if int(item) < 0:
                     raise SelectionError(
                         f"index {int(item)} is negative: indices are 0-based", parameter
                     )
-                items.append(int(item))
+                tokens.append(("", (int(item),)))
             elif isinstance(item, str):
-                items.append(item)
+                tokens.append(item)
             else:
                 where = "" if parameter is None else f"{parameter.render()}: "
                 raise TypeError(
                     f"{where}a selection is a string or a list of labels or 0-based "
                     f"indices, got an item {item!r}"
                 )
-        text = ",".join(f"markers{i + 1}" if isinstance(i, int) else i for i in items)
-        return cls(tuple(items), ("",) * len(items), text)
+        text = ",".join(t if isinstance(t, str) else f"markers{t[1][0] + 1}" for t in tokens)
+        return cls(tuple(tokens), text)
 
     @classmethod
     def _parse(cls, text: str, parameter: Parameter | None) -> Markers:
-        tokens = [t.strip() for t in text.split(",")]
-        if not text.strip() or any(not t for t in tokens):
+        words = [t.strip() for t in text.split(",")]
+        if not text.strip() or any(not t for t in words):
             raise SelectionError(f"empty marker name in '{text}'", parameter)
-        items: list[str | int] = []
-        written: list[str] = []
-        for token in tokens:
-            m = _RANGE.match(token)
-            if m:
-                first = int(m.group(1))
-                last = int(m.group(2)) if m.group(2) else first
-                if first > last:
-                    raise SelectionError(
-                        f"'{token}' runs backwards: write markers{last}-{first}", parameter
-                    )
-                indices = list(range(first - 1, last))
-                items += indices
-                written += [token] * len(indices)
-            else:
-                items.append(token)
-                written.append(token)
-        return cls(tuple(items), tuple(written), text)
+        tokens: list[str | tuple[str, tuple[int, ...]]] = []
+        for word in words:
+            m = _RANGE.match(word)
+            if m is None:
+                tokens.append(word)
+                continue
+            first = int(m.group(1))
+            last = int(m.group(2)) if m.group(2) else first
+            if first > last:
+                raise SelectionError(
+                    f"'{word}' runs backwards: write markers{last}-{first}", parameter
+                )
+            tokens.append((word, tuple(range(first - 1, last))))
+        return cls(tuple(tokens), text)
 
     def __add__(self, other: Markers) -> Markers:
-        return Markers(self.items + other.items, self.written + other.written,
-                       f"{self.text},{other.text}")  # fmt: skip
+        return Markers(self.tokens + other.tokens, f"{self.text},{other.text}")
 
 
 #: The paper's rigid reference, markers 1-4: the default ``reference``, used only where it is
@@ -312,8 +314,8 @@ class Settings:
     joints: tuple[Joint, ...] = ()
     pose_method: str = POSE_METHOD
     static_frames: tuple[int | None, int | None] | None = None
-    #: How the settings were given where the outputs record them (the pooled report).
-    _given_reference: bool = field(default=False, repr=False, compare=False)
+    #: Whether the caller chose the reference (:attr:`reference_given`), set in __post_init__.
+    _given_reference: bool = field(default=False, init=False, repr=False, compare=False)
 
     if TYPE_CHECKING:
         # What the generated __init__ takes: the values as given, before __post_init__
@@ -335,7 +337,6 @@ class Settings:
             joints: Mapping[str, str | Sequence[str]] | Sequence[Joint] | None = ...,
             pose_method: str = ...,
             static_frames: str | Sequence[int | None] | None = ...,
-            _given_reference: bool = ...,
         ) -> None: ...
 
     def __post_init__(self) -> None:
@@ -399,8 +400,10 @@ class Settings:
                 Parameter("cluster"),
             )
         names = [segment.name for segment in self.segment_list()]
-        for joint in self.joints:
+        for k, joint in enumerate(self.joints):
             where = Parameter("joints", joint.name)
+            if any(j.name == joint.name for j in self.joints[:k]):
+                raise SettingsError("is given twice", where)
             for end in (joint.proximal, joint.distal):
                 if end not in names:
                     raise SettingsError(

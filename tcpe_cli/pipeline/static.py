@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..errors import SelectionError, SettingsError
+from ..errors import SelectionError, SettingsError, mention
 from ..trial import Trial
 from .labels import bare_label, parse_selection
 
@@ -17,17 +17,19 @@ __all__ = ["static_frames", "static_posture", "static_reference"]
 _RANGE_LABEL = re.compile(r"^markers\d+(?:-\d+)?$")  # parse_selection's positional ranges
 
 
-def _where(static: Trial, option: str) -> str:
-    """'--static FILE' for messages ('--static' alone for a trial read from no file)."""
-    return f"{option} {static.source.name}" if static.source is not None else option
+def _where(static: Trial) -> str:
+    """'--static FILE' (``static FILE`` from Python) for messages; the option alone for a trial
+    read from no file."""
+    named = mention("static")
+    return f"{named} {static.source.name}" if static.source is not None else named
 
 
-def _static_indices(static: Trial, markers: Sequence[str], option: str) -> list[int]:
+def _static_indices(static: Trial, markers: Sequence[str]) -> list[int]:
     """The static's marker indices of the labels, matched as :func:`parse_selection` does
     (exactly, else by the bare name without a 'Subject:' prefix, whatever the static's prefix:
     a motion trial's 'Ann:LKNE' is a static's 'LKNE' or 'Ann_static:LKNE'), one label at a
     time."""
-    where = _where(static, option)
+    where = _where(static)
     indices = []
     for label in markers:
         if _RANGE_LABEL.match(label) and label not in static.labels:
@@ -49,7 +51,6 @@ def static_frames(
     *,
     frames: slice | None = None,
     name: str | None = None,
-    option: str = "--static",
 ) -> np.ndarray:
     """The file frame numbers of the static's frames in which every named marker is visible.
 
@@ -61,7 +62,6 @@ def static_frames(
     frames : slice of file frame numbers, both ends included (:func:`parse_frame_range`), or
         None for every frame.
     name : the segment's name, for messages.
-    option : the option's name, for messages.
 
     Returns
     -------
@@ -86,14 +86,16 @@ def static_frames(
     >>> static_frames(static, ["A", "B"], frames=slice(11, 12)).tolist()
     [11, 12]
     """
-    indices = _static_indices(static, markers, option)
-    what = _where(static, option)
+    indices = _static_indices(static, markers)
+    what = _where(static)
     segment = f" (segment {name})" if name else ""
     start, stop = 0, static.n_frames
     span = f"frames {static.first_frame}-{static.first_frame + static.n_frames - 1}"
     if frames is not None:
         if frames.step is not None:
-            raise SettingsError(f"{option}-frames: a frame range has no step, got {frames}")
+            raise SettingsError(
+                f"{mention('static_frames')}: a frame range has no step, got {frames}"
+            )
         if frames.start is not None:
             start = max(start, frames.start - static.first_frame)
         if frames.stop is not None:
@@ -103,7 +105,7 @@ def static_frames(
             b = "" if frames.stop is None else frames.stop
             file = static.source.name if static.source is not None else "the static trial"
             raise SettingsError(
-                f"{option}-frames {a}:{b}: {file} has {span}, none of them in that range"
+                f"{mention('static_frames', f'{a}:{b}')}: {file} has {span}, none of them in that range"
             )
         span = f"frames {static.first_frame + start}-{static.first_frame + stop - 1}"
     visible = ~static.missing[start:stop][:, indices]
@@ -115,14 +117,14 @@ def static_frames(
             verb = "is" if len(never) == 1 else "are"
             raise SettingsError(
                 f"{what}{segment}: {', '.join(never)} {verb} missing in every one of its "
-                f"{span}: choose other static frames ({option}-frames) or other markers"
+                f"{span}: choose other static frames ({mention('static_frames')}) or other markers"
             )
         best = int(np.argmax(visible.sum(-1)))
         lacking = [label for label, ok in zip(labels, visible[best]) if not ok]
         raise SettingsError(
             f"{what}{segment}: no frame of its {span} shows {', '.join(labels)} all visible "
             f"(the most complete, frame {static.first_frame + start + best}, lacks "
-            f"{', '.join(lacking)}): choose other static frames ({option}-frames) or markers "
+            f"{', '.join(lacking)}): choose other static frames ({mention('static_frames')}) or markers "
             "seen together"
         )
     return static.first_frame + start + np.flatnonzero(whole)
@@ -134,7 +136,6 @@ def static_reference(
     *,
     frames: slice | None = None,
     name: str | None = None,
-    option: str = "--static",
 ) -> np.ndarray:
     """The reference configuration of markers from a static trial: the mean position of each
     over the static's frames in which every one of them is visible.
@@ -148,7 +149,6 @@ def static_reference(
     frames : slice of file frame numbers, both ends included (``--static-frames A:B``,
         :func:`parse_frame_range`), or None for every frame.
     name : the segment's name, for messages.
-    option : the option's name, for messages.
 
     Returns
     -------
@@ -183,9 +183,9 @@ def static_reference(
     >>> static_reference(static, ["KNE", "HIP"])  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    tcpe_cli.errors.SelectionError: --static: no marker 'HIP' in this trial...
+    tcpe_cli.errors.SelectionError: static: no marker 'HIP' in this trial...
     """
-    return static_posture(static, markers, frames=frames, name=name, option=option)[0]
+    return static_posture(static, markers, frames=frames, name=name)[0]
 
 
 def static_posture(
@@ -194,7 +194,6 @@ def static_posture(
     *,
     frames: slice | None = None,
     name: str | None = None,
-    option: str = "--static",
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`static_reference` and the frames it is the mean of (:func:`static_frames`).
 
@@ -202,6 +201,6 @@ def static_posture(
     -------
     (n_markers, 3) ndarray, mm, and (n,) int ndarray of file frame numbers.
     """
-    used = static_frames(static, markers, frames=frames, name=name, option=option)
-    indices = _static_indices(static, markers, option)
+    used = static_frames(static, markers, frames=frames, name=name)
+    indices = _static_indices(static, markers)
     return static.points[used - static.first_frame][:, indices].mean(0), used

@@ -10,7 +10,14 @@ from collections.abc import Callable
 from types import FrameType
 from typing import Any, Self
 
-__all__ = ["Interrupts", "Terminated", "available_cores", "exit_on_sigterm"]
+__all__ = [
+    "AfterWork",
+    "Interrupts",
+    "Terminated",
+    "after_work",
+    "available_cores",
+    "exit_on_sigterm",
+]
 
 # What signal.signal takes and returns: a function, SIG_DFL or SIG_IGN, or None (a handler not
 # installed from Python).
@@ -37,6 +44,45 @@ class Terminated(SystemExit):
 
     def __init__(self, signum: int = signal.SIGTERM):
         super().__init__(128 + signum)
+
+
+class AfterWork(BaseException):
+    """An interrupt (Ctrl-C or SIGTERM) that came once a piece of work was complete (a signal
+    held back while a trial's outputs moved into place): it stops the program as the signal does,
+    and carries the work's result, so that its caller (a batch worker) can still report it.
+
+    Attributes
+    ----------
+    completed : the result of the work done before the signal.
+    """
+
+    completed: Any
+
+
+class InterruptedAfterWork(AfterWork, KeyboardInterrupt):
+    """Ctrl-C after the work was complete (:class:`AfterWork`)."""
+
+    def __init__(self, completed: Any):
+        super().__init__("interrupted after the work was complete")
+        self.completed = completed
+
+
+class TerminatedAfterWork(AfterWork, Terminated):
+    """SIGTERM after the work was complete (:class:`AfterWork`)."""
+
+    def __init__(self, completed: Any, code: int | str | None = 128 + signal.SIGTERM):
+        SystemExit.__init__(self, code)
+        self.completed = completed
+
+
+def after_work(interrupt: BaseException, completed: Any) -> AfterWork | None:
+    """The interrupt that stops the program once ``completed`` is done: Ctrl-C or SIGTERM as
+    :class:`AfterWork`, carrying it; None for any other exception (raise it as it is)."""
+    if isinstance(interrupt, Terminated):
+        return TerminatedAfterWork(completed, interrupt.code)
+    if isinstance(interrupt, KeyboardInterrupt):
+        return InterruptedAfterWork(completed)
+    return None
 
 
 def exit_on_sigterm() -> None:

@@ -1,0 +1,375 @@
+"""The options ``tcpe run`` and ``tcpe batch`` share, and their text turned into the Python
+values the library takes (:func:`settings_from_options`); what both commands print of a
+trial's report.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any
+
+import typer
+
+from ..errors import SelectionError, SettingsError
+from ..pipeline import defaults
+
+if TYPE_CHECKING:
+    from ..pipeline.settings import Markers, Settings
+from .app import echo
+
+
+@contextmanager
+def about(file: Path) -> Iterator[None]:
+    """Name the file in a selection or settings error raised within (the settings that do not
+    fit the trial; they name no file)."""
+    try:
+        yield
+    except (SelectionError, SettingsError) as exc:
+        exc.about(file)
+        raise
+
+
+# options shared by run and batch
+AxisOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--axis",
+        help="Two markers (first -> second), x, y, z or a vector '0,1,0' (default: markers1-2; y with segments).",
+    ),
+]
+
+
+ReferenceOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--reference",
+        help="Rigid reference markers, or 'none' (the default markers1-4 is used only where it is rigid); with --segment, SEGMENT=SELECTION, repeatable (default none).",
+    ),
+]
+
+
+SegmentOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--segment",
+        help="NAME=SELECTION: one body segment's cluster markers, repeatable (--cluster is the one-segment form, named 'cluster').",
+    ),
+]
+
+
+SegmentsFileOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--segments",
+        help="A TOML file of segment.NAME tables (markers, landmarks, reference) and joint.NAME tables (proximal, distal, sequence).",
+    ),
+]
+
+
+StaticOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--static",
+        help="A static trial: each segment's reference configuration is its mean posture there.",
+    ),
+]
+
+
+StaticFramesOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--static-frames",
+        help="A:B, the static's frames to average (file frame numbers, both included).",
+    ),
+]
+
+
+LandmarkOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--landmark",
+        help="SEGMENT=SELECTION: points rigidly attached to that segment's bone, measured in the static (or the reference frame); repeatable.",
+    ),
+]
+
+
+JointOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--joint",
+        help="NAME=PROXIMAL:DISTAL[:SEQUENCE]: R_proximal^T R_distal and its intrinsic angles (default sequence YXZ); repeatable.",
+    ),
+]
+
+
+PoseMethodOpt = Annotated[
+    str,
+    typer.Option(
+        "--pose-method",
+        help="The estimate that reconstructs landmarks and exported markers: all, combined, E, dphi, HD or RB.",
+    ),
+]
+
+
+ExportOpt = Annotated[
+    str | None, typer.Option("--export", help="STA-compensated trial formats: c3d, trc or c3d,trc.")
+]
+
+
+ClusterOpt = Annotated[
+    str | None,
+    typer.Option("--cluster", help="Cluster markers (default: every marker not in the reference)."),
+]
+
+
+RefFrameOpt = Annotated[
+    int | None,
+    typer.Option(
+        "--ref-frame",
+        help="Reference frame, a file frame number (default: the first with every selected marker visible).",
+    ),
+]
+
+
+ThresholdOpt = Annotated[
+    float, typer.Option("--threshold", help="A TCPE is in a group where its N <= threshold.")
+]
+
+
+MinGroupOpt = Annotated[
+    int, typer.Option("--min-group", help="The least number of TCPEs in a group.")
+]
+
+
+DeformableOpt = Annotated[
+    float,
+    typer.Option("--deformable-strain", help="A frame is deformable where ||E||_HD exceeds this."),
+]
+
+
+TimeoutOpt = Annotated[
+    float, typer.Option("--parse-timeout", help="Seconds the C3D parser may take per file.")
+]
+
+
+OutOpt = Annotated[Path | None, typer.Option("--out", help="Output folder.")]
+
+
+TrianglesOpt = Annotated[
+    bool,
+    typer.Option(
+        "--triangles",
+        help="Also write the per-TCPE table <stem>.tcpe-triangles.parquet (one row a frame and TCPE).",
+    ),
+]
+
+
+ThreadsOpt = Annotated[
+    int | None,
+    typer.Option(
+        "--threads",
+        help="Engine threads per trial (default: one per core, shared among a batch's workers).",
+    ),
+]
+
+
+def _pair(text: str, option: str, form: str) -> tuple[str, str]:
+    """'NAME=VALUE' split at its first '='."""
+    name, eq, value = text.partition("=")
+    if not eq or not name.strip() or not value.strip():
+        raise SettingsError(f"{option}: expected {form}, got '{text}'")
+    return name.strip(), value.strip()
+
+
+def _segments_file(path: Path) -> tuple[dict[str, dict[str, Any]], dict[str, tuple]]:
+    """The segments and joints of a --segments TOML file, as the Python values of
+    ``segments`` and ``joints``."""
+    import tomllib
+
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise SettingsError(f"--segments: cannot read {path}: {exc.strerror or exc}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SettingsError(f"--segments: {path} is not a TOML file: {exc}") from None
+    unknown = sorted(set(data) - {"segment", "joint"})
+    if unknown:
+        raise SettingsError(
+            f"--segments: {path}: unknown table {', '.join(unknown)}; the file "
+            "holds [segment.NAME] and [joint.NAME] tables"
+        )
+
+    def selection(value: Any, where: str) -> str | list[str]:
+        if isinstance(value, str):
+            return value
+        if (
+            isinstance(value, list)
+            and value
+            and all(isinstance(v, str) and "," not in v for v in value)
+        ):
+            return value
+        raise SettingsError(
+            f"--segments: {path}: {where} is a list of marker labels (without "
+            f"',') or a selection such as 'markers5-9', got {value!r}"
+        )
+
+    segments = {}
+    for name, table in (data.get("segment") or {}).items():
+        keys = set(table) - {"markers", "landmarks", "reference"}
+        if keys or "markers" not in table:
+            raise SettingsError(
+                f"--segments: {path}: [segment.{name}] has markers (required), "
+                "landmarks and reference" + (f", not {', '.join(sorted(keys))}" if keys else "")
+            )
+        segments[name] = {k: selection(v, f"[segment.{name}] {k}") for k, v in table.items()}
+    joints = {}
+    for name, table in (data.get("joint") or {}).items():
+        keys = set(table) - {"proximal", "distal", "sequence"}
+        if keys or not {"proximal", "distal"} <= set(table):
+            raise SettingsError(
+                f"--segments: {path}: [joint.{name}] has proximal and distal "
+                "(required) and sequence" + (f", not {', '.join(sorted(keys))}" if keys else "")
+            )
+        joints[name] = (table["proximal"], table["distal"], table.get("sequence"))
+    return segments, joints
+
+
+def settings_from_options(
+    axis: str | None,
+    reference: list[str] | None,
+    cluster: str | None,
+    ref_frame: int | None,
+    threshold: float,
+    min_group: int,
+    deformable: float,
+    segment: list[str] | None = None,
+    segments_file: Path | None = None,
+    landmark: list[str] | None = None,
+    joint: list[str] | None = None,
+    pose_method: str = defaults.POSE_METHOD,
+    static_frames: str | None = None,
+) -> Settings:
+    """The options' text as the Python values of :class:`~tcpe_cli.pipeline.settings.Settings`
+    (the one builder of settings, which the Python API calls with its arguments)."""
+    from ..pipeline.settings import PAPER_REFERENCE, Settings
+
+    segments: dict[str, dict[str, Any]] = {}
+    joints: dict[str, Any] = {}
+    if segments_file is not None:
+        segments, joints = _segments_file(segments_file)
+    for text in segment or []:
+        name, markers = _pair(text, "--segment", "NAME=SELECTION")
+        if name in segments:
+            raise SettingsError(f"--segment {name} is given twice")
+        segments[name] = {"markers": markers}
+    landmarks: dict[str, list[str]] = {}
+    for text in landmark or []:
+        name, value = _pair(text, "--landmark", "SEGMENT=SELECTION")
+        landmarks.setdefault(name, []).append(value)
+    for text in joint or []:
+        name, value = _pair(text, "--joint", "NAME=PROXIMAL:DISTAL[:SEQUENCE]")
+        parts = value.split(":")
+        if len(parts) not in (2, 3) or not all(parts):
+            raise SettingsError(f"--joint: expected NAME=PROXIMAL:DISTAL[:SEQUENCE], got '{text}'")
+        if name in joints:
+            raise SettingsError(f"--joint {name} is given twice")
+        joints[name] = value
+    references = list(reference or [])
+    # the default reference must prove rigid; one typed on the command line is the user's
+    ref: str | Markers | None = PAPER_REFERENCE
+    if segments:
+        for text in references:
+            if text.strip().lower() == "none":
+                continue
+            name, value = _pair(text, "--reference", "SEGMENT=SELECTION or none (with --segment)")
+            if name not in segments:
+                raise SettingsError(
+                    f"--reference {text}: no segment '{name}' (segments: {', '.join(segments)})"
+                )
+            if segments[name].get("reference"):
+                raise SettingsError(f"--reference: segment {name}'s truth markers are given twice")
+            segments[name]["reference"] = value
+    elif len(references) > 1:
+        raise SettingsError(
+            "--reference is given more than once: without --segment, the "
+            "rigid reference is one selection (or none)"
+        )
+    elif references:
+        ref = references[0]
+    return Settings(
+        axis=axis,
+        reference=ref,
+        cluster=cluster,
+        ref_frame=ref_frame,
+        threshold=threshold,
+        min_group=min_group,
+        deformable_strain=deformable,
+        segments=segments,
+        landmarks={name: ",".join(values) for name, values in landmarks.items()} or None,
+        joints=joints,
+        pose_method=pose_method,
+        static_frames=static_frames,
+    )
+
+
+def exports_from_option(export: str | None) -> tuple[str, ...]:
+    if export is None:
+        return ()
+    formats = tuple(e.strip().lower() for e in export.split(","))
+    if not all(formats):
+        raise SettingsError(
+            f"--export: formats separated by single commas, as 'c3d,trc', got '{export}'"
+        )
+    return formats
+
+
+def note_threads(threads: int | None) -> None:
+    from ..system.process import available_cores
+
+    cores = available_cores()
+    if threads is not None and threads > cores:
+        typer.echo(
+            f"tcpe: note: --threads {threads}: this process may use {cores} "
+            f"core{'s' * (cores != 1)}, so {cores} engine thread{'s' * (cores != 1)} "
+            "run (more only take memory)",
+            err=True,
+        )
+
+
+def all_warnings(warnings, segments) -> list[str]:
+    """A trial's warnings, then each segment's own, named (segments: name -> a Report or
+    TrialErrors)."""
+    return list(warnings or []) + [
+        f"segment {name}: {w}" for name, seg in segments.items() for w in seg.warnings or []
+    ]
+
+
+def print_report(report) -> None:
+    from ..output.report import summary_line, table_markdown
+    from ..pipeline.table1 import ReportKind
+
+    if report.kind is ReportKind.SEGMENTS:
+        for name, segment in (report.segments or {}).items():
+            echo(f"segment {name}: {summary_line(segment)}")
+            echo(table_markdown(segment))
+        poses: dict[str, Any] = next(
+            (seg.poses for seg in (report.segments or {}).values() if seg.poses), {}
+        )
+        pose_method = poses.get("pose_method", "combined")
+        for name, j in (report.joints or {}).items():
+            rows = j["methods"]
+            method = pose_method if pose_method in rows else next(iter(rows), None)
+            shown = rows.get(method)
+            if shown is not None:
+                ranges = ", ".join(
+                    f"{j['sequence'][k - 1]} {shown[f'angle_{k}_min']:.1f} to "
+                    f"{shown[f'angle_{k}_max']:.1f}"
+                    for k in (1, 2, 3)
+                )
+                echo(f"joint {name} ({j['sequence']}, {method}): {ranges} deg")
+        return
+    echo(summary_line(report))
+    if report.kind is not ReportKind.EMPTY:
+        echo(table_markdown(report))
