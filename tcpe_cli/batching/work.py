@@ -6,7 +6,7 @@ TrialErrors a pooled report is made from, with the trial's own Report."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass, replace
 from functools import lru_cache
@@ -182,7 +182,7 @@ def process_file(
     done = None
     try:
         with output_set(out) as outputs:
-            staged, final = _paths(plan, outputs.stage, out)
+            staged, final = _paths(plan.analyses, plan.stem, outputs.stage, out)
             products, summaries = _run_streaming(plan, staged, options, progress)
             done = write_products(outputs, staged, final, products, summaries, options)
     except (KeyboardInterrupt, SystemExit) as interrupt:
@@ -203,7 +203,7 @@ def save_products(
 
     Raises
     ------
-    ValueError : the per-TCPE arrays were not kept (the per-TCPE table or figures need them).
+    SettingsError : the per-TCPE table asked for a trial of several segments.
     OutputError : the outputs cannot be written.
     """
     out = Path(folder)
@@ -214,19 +214,16 @@ def save_products(
             Parameter("triangles"),
         )
     # saving adds its own notes (outputs it removed) to a copy, not to the caller's products
-    products = replace(products, errors=replace(products.errors,
-                                                warnings=list(products.errors.warnings)))  # fmt: skip
-    analyses = tuple(
-        Analysis(tr.trial, tr.settings, tr.selection, tr.tcpe_labels) for tr in products.results
+    products = replace(
+        products, errors=replace(products.errors, warnings=list(products.errors.warnings))
     )
-    plan = TrialPlan(analyses, products.points is not None, products.metadata, stem)
     summaries: list[FigureData | None] = [None] * len(products.results)
     if options.plots:
         from ..output.figure_data import summarise_trial
 
         summaries = [summarise_trial(tr) for tr in products.results]
     with output_set(out) as outputs:
-        staged, final = _paths(plan, outputs.stage, out)
+        staged, final = _paths(products.results, stem, outputs.stage, out)
         if options.triangles:
             tr = products.results[0]
             with TriangleTableWriter(
@@ -236,12 +233,15 @@ def save_products(
         return write_products(outputs, staged, final, products, summaries, options)
 
 
-def _paths(plan: TrialPlan, stage: Path, out: Path) -> tuple[OutputPaths, OutputPaths]:
-    """Where a trial's outputs are staged, and where they go."""
-    settings = plan.analyses[0].settings
-    names = [a.selection.segment for a in plan.analyses] if settings.segments else None
-    staged = output_paths(stage, plan.stem, names, bool(settings.joints))
-    final = output_paths(out, plan.stem, names, bool(settings.joints))
+def _paths(
+    segments: Sequence[Analysis] | Sequence[TrialResult], stem: str, stage: Path, out: Path
+) -> tuple[OutputPaths, OutputPaths]:
+    """Where the outputs of a trial's segments (analysed or to be) are staged, and where they
+    go."""
+    settings = segments[0].settings
+    names = [s.selection.segment for s in segments] if settings.segments else None
+    staged = output_paths(stage, stem, names, bool(settings.joints))
+    final = output_paths(out, stem, names, bool(settings.joints))
     return staged, final
 
 

@@ -493,20 +493,24 @@ def _segments(value: Any) -> tuple[Segment, ...]:
                     "and 'reference'" + (f", not {', '.join(sorted(unknown))}" if unknown else ""),
                     Parameter("segments", name),
                 )
-            markers, landmarks, reference = (spec.get(k) for k in ("markers", "landmarks",
-                                                                     "reference"))  # fmt: skip
+            markers, landmarks, reference = (
+                spec.get(k) for k in ("markers", "landmarks", "reference")
+            )
         else:
             markers, landmarks, reference = spec, None, None
         if markers is None:
             raise SettingsError("name its markers", Parameter("segments", name))
 
-        def of(v: Any, what: str, name: str = name) -> Markers | None:
-            return None if v is None else Markers.of(v, Parameter("segments", name, what))
-
+        given = {"markers": markers, "landmarks": landmarks, "reference": reference}
         out.append(
-            Segment(name, of(markers, "markers"), of(landmarks, "landmarks"),
-                    of(reference, "reference"))
-        )  # fmt: skip
+            Segment(
+                name,
+                *(
+                    None if v is None else Markers.of(v, Parameter("segments", name, what))
+                    for what, v in given.items()
+                ),
+            )
+        )
     return tuple(out)
 
 
@@ -530,8 +534,11 @@ def _landmarks(
     extra: dict[str, Markers] = {}
     for name, markers in value.items():
         if name not in names:
-            hint = "" if segments else (
-                f": without segments the one segment is named '{CLUSTER_SEGMENT}'")  # fmt: skip
+            hint = (
+                ""
+                if segments
+                else (f": without segments the one segment is named '{CLUSTER_SEGMENT}'")
+            )
             raise SettingsError(
                 f"no segment '{name}' (segments: {', '.join(names)}){hint}",
                 Parameter("landmarks", name),
@@ -543,8 +550,12 @@ def _landmarks(
     for s in segments:
         if s.name in extra:
             own = s.landmarks
-            s = Segment(s.name, s.markers, extra[s.name] if own is None else own + extra[s.name],
-                        s.reference)  # fmt: skip
+            s = Segment(
+                s.name,
+                s.markers,
+                extra[s.name] if own is None else own + extra[s.name],
+                s.reference,
+            )
         out.append(s)
     return tuple(out), None
 
