@@ -23,9 +23,11 @@ from .errors import (
     SelectionError,
     SettingsError,
     TcpeError,
+    TcpeWarning,
     TruncatedFileError,
     UnsupportedFormatError,
 )
+from .system.lazy import lazy_names
 
 __version__ = "0.2.0"
 
@@ -57,21 +59,10 @@ _LAZY = {
     "BatchResult": "api",
     "Result": "api",
     "TableReport": "api",
-    "TcpeWarning": "api",
     "read_trial": "io",
     "Trial": "trial",
 }
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        import importlib
-
-        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(__name__, _LAZY, globals(), __all__)
+del lazy_names

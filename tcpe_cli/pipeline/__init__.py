@@ -16,6 +16,8 @@ layer or the doors (``tests/test_layers.py``). The names below are imported on f
 that :mod:`.defaults` loads alone.
 """
 
+from ..system.lazy import lazy_names
+
 __all__ = [
     "CLUSTER_SEGMENT",
     "DEFAULT_REFERENCE",
@@ -60,15 +62,5 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> object:
-    if name in _LAZY:
-        import importlib
-
-        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(__name__, _LAZY, globals(), __all__)
+del lazy_names
