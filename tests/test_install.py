@@ -19,9 +19,8 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import pytest
+from _shared import ROOT, SAMPLE_TRIAL
 
-ROOT = Path(__file__).resolve().parents[1]
-SAMPLE = ROOT / "sample_data" / "pendulum_trial1.c3d"
 SCHEDULER = "tcp://127.0.0.1:1"  # nothing listens there; without Dask it is never contacted
 FIGURES = ("angles", "strain", "rotation", "selection")
 
@@ -115,7 +114,7 @@ def test_missing_dask_is_one_line_and_exit_2(tmp_path):
     """`tcpe batch --scheduler` in this environment with Dask made unimportable."""
     folder = tmp_path / "trials"
     folder.mkdir()
-    shutil.copy(SAMPLE, folder)
+    shutil.copy(SAMPLE_TRIAL, folder)
     code = textwrap.dedent(
         """
         import sys
@@ -193,7 +192,7 @@ def test_wheel_without_extras_runs_and_names_the_dask_extra(tmp_path):
         "print(pathlib.Path(tcpe_cli.__file__).with_name('py.typed').is_file()); "
         "print(tcpe_cli.analyse(sys.argv[1]).report.kind.value)"
     )
-    done = _run([python, "-c", probe, SAMPLE], cwd=tmp_path, env=env, timeout=120)
+    done = _run([python, "-c", probe, SAMPLE_TRIAL], cwd=tmp_path, env=env, timeout=120)
     assert done.returncode == 0, done.stderr
     where, no_dask, typed, kind = done.stdout.split()
     assert Path(where).resolve().is_relative_to(venv.resolve()), where
@@ -204,7 +203,7 @@ def test_wheel_without_extras_runs_and_names_the_dask_extra(tmp_path):
     tcpe = bindir / "tcpe"
     work = tmp_path / "work"
     work.mkdir()
-    trial = Path(shutil.copy(SAMPLE, work))
+    trial = Path(shutil.copy(SAMPLE_TRIAL, work))
     done = _run([tcpe, "run", trial.name, "--axis", "markers1-2"], cwd=work, env=env, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "Traceback" not in done.stdout + done.stderr, done.stderr
@@ -216,7 +215,7 @@ def test_wheel_without_extras_runs_and_names_the_dask_extra(tmp_path):
 
     folder = tmp_path / "batch"
     folder.mkdir()
-    shutil.copy(SAMPLE, folder)
+    shutil.copy(SAMPLE_TRIAL, folder)
     done = _run(
         [tcpe, "batch", folder, "--scheduler", SCHEDULER], cwd=tmp_path, env=env, timeout=120
     )

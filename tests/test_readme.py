@@ -9,14 +9,13 @@ block that imports kineticstoolkit or pyomeca is skipped where that library is n
 import doctest
 import importlib.util
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _shared import ROOT, SAMPLE_DATA, SAMPLE_TRIAL
 
 import tcpe_cli
 
-ROOT = Path(__file__).parents[1]
 SECTION = "From Python"
 
 
@@ -40,7 +39,7 @@ def imported(code: str) -> set[str]:
 
 @pytest.fixture
 def in_sample_folder(tmp_path, monkeypatch):
-    (tmp_path / "sample_data").symlink_to(ROOT / "sample_data", target_is_directory=True)
+    (tmp_path / "sample_data").symlink_to(SAMPLE_DATA, target_is_directory=True)
     (tmp_path / "examples").symlink_to(ROOT / "examples", target_is_directory=True)
     monkeypatch.chdir(tmp_path)
     return tmp_path
@@ -49,7 +48,7 @@ def in_sample_folder(tmp_path, monkeypatch):
 @pytest.fixture(scope="module")
 def analysed():
     """What the snippets must agree with: the file analysed by tcpe_cli.analyse."""
-    return tcpe_cli.analyse(ROOT / "sample_data" / "pendulum_trial1.c3d", cluster="markers5-11")
+    return tcpe_cli.analyse(SAMPLE_TRIAL, cluster="markers5-11")
 
 
 def test_the_section_has_its_examples():
@@ -90,7 +89,7 @@ def test_the_plain_numpy_path_of_the_pyomeca_block(analysed):
 
     from tcpe_cli.engine import analyse_cluster
 
-    trial = tcpe_cli.read_trial(ROOT / "sample_data" / "pendulum_trial1.c3d")
+    trial = tcpe_cli.read_trial(SAMPLE_TRIAL)
     xyz = trial.points  # (frames, markers, 3), mm, as the block's xyz
     soft, rod = xyz[:, 4:11], xyz[:, :4]
     res = analyse_cluster(

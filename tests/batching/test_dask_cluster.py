@@ -1,10 +1,8 @@
 """tcpe batch --scheduler on a real local Dask cluster: a scheduler and two workers, each its
-own process on 127.0.0.1, started by the test."""
+own process on 127.0.0.1, started by the test (the ``cluster`` fixture, conftest.py)."""
 
-import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -20,85 +18,6 @@ from tcpe_cli.batching.runner import RunOptions, run_batch
 from tcpe_cli.io import write_c3d
 from tcpe_cli.pipeline.settings import Settings
 from tcpe_cli.simulate import simulate_trial
-
-BIN = Path(sys.executable).parent
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@pytest.fixture
-def cluster(tmp_path):
-    """Scheduler + two single-threaded workers; the scheduler gives up on a task after one
-    worker death, so the tool's own retry is what is tested."""
-    port = free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    env = dict(
-        os.environ, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES="0", PYTHONWARNINGS="ignore"
-    )
-    log = open(tmp_path / "dask.log", "w")  # noqa: SIM115 - open while the cluster runs
-    procs = [
-        subprocess.Popen(
-            [
-                BIN / "dask",
-                "scheduler",
-                "--host",
-                "127.0.0.1",
-                "--port",
-                str(port),
-                "--no-dashboard",
-            ],
-            env=env,
-            stdout=log,
-            stderr=log,
-        )
-    ]
-    workers = []
-    for k in range(2):
-        workers.append(
-            subprocess.Popen(
-                [
-                    BIN / "dask",
-                    "worker",
-                    address,
-                    "--nthreads",
-                    "1",
-                    "--nworkers",
-                    "1",
-                    "--no-dashboard",
-                    "--no-nanny",
-                    "--name",
-                    f"w{k}",
-                ],
-                env=env,
-                stdout=log,
-                stderr=log,
-            )
-        )
-    procs += workers
-    from dask.distributed import Client
-
-    deadline = time.time() + 60
-    while True:
-        try:
-            with Client(address, timeout=5) as c:
-                if len(c.scheduler_info()["workers"]) == 2:
-                    break
-        except OSError:
-            pass
-        if time.time() > deadline:
-            pytest.fail(
-                "the local Dask cluster did not start: " + (tmp_path / "dask.log").read_text()
-            )
-        time.sleep(0.5)
-    yield address, workers
-    for p in procs:
-        p.kill()
-        p.wait()
-    log.close()
 
 
 @pytest.fixture(scope="module")

@@ -1,25 +1,22 @@
 """The sample data reproduce the paper's finding (Table 1): the filtered TCPE groups beat the
 unfiltered average and both least-squares fits."""
 
-from pathlib import Path
-
 import pytest
+from _shared import SAMPLE_DATA
 
 from tcpe_cli.batching.runner import run_batch
 from tcpe_cli.pipeline.settings import Settings
 
-SAMPLE = Path(__file__).resolve().parents[1] / "sample_data"
-
 
 @pytest.fixture(scope="module")
 def pooled(tmp_path_factory):
-    result = run_batch([SAMPLE], Settings(), out=tmp_path_factory.mktemp("sample"), jobs=2)
+    result = run_batch([SAMPLE_DATA], Settings(), out=tmp_path_factory.mktemp("sample"), jobs=2)
     assert not result.failures, [i.error for i in result.failures]
     return result.report
 
 
 def test_five_trials_four_c3d_one_csv_each_under_1_mb():
-    files = sorted(SAMPLE.iterdir())
+    files = sorted(SAMPLE_DATA.iterdir())
     assert [f.suffix for f in files] == [".c3d"] * 4 + [".csv"]
     assert all(f.stat().st_size < 1_000_000 for f in files)
 

@@ -10,6 +10,7 @@ from pathlib import Path
 import ezc3d
 import numpy as np
 import pytest
+from _shared import DATA
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
@@ -26,7 +27,6 @@ from tcpe_cli.io import (
 from tcpe_cli.io.c3d import write_c3d_arrays
 from tcpe_cli.trial import Trial
 
-DATA = Path(__file__).parent / "data"
 PC_SCALE = 0.28118187  # POINT:SCALE of pc_int.c3d, mm per integer unit
 
 

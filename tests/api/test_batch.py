@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
+from _shared import SAMPLE_DATA
 
 import tcpe_cli
 from tcpe_cli.api import FailedTrial, TcpeWarning, TrialSummary
@@ -17,7 +18,6 @@ from tcpe_cli.errors import InputFileError, SelectionError
 from tcpe_cli.output.parquet import METADATA_KEY
 from tcpe_cli.pipeline.table1 import PAPER_TABLE1
 
-SAMPLE = Path(__file__).parents[1] / "sample_data"
 STEMS = [f"pendulum_trial{k}" for k in range(1, 6)]
 
 
@@ -36,7 +36,7 @@ def tcpe_batch(*args, cwd: Path) -> subprocess.CompletedProcess:
 @pytest.fixture(scope="module")
 def trials(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("trials") / "sample"
-    shutil.copytree(SAMPLE, folder)
+    shutil.copytree(SAMPLE_DATA, folder)
     return folder
 
 

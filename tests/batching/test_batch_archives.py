@@ -9,24 +9,15 @@ import shutil
 
 import pyarrow.parquet as pq
 import pytest
-from typer.testing import CliRunner
+from _shared import invoke
 
 from tcpe_cli.batching.runner import find_trials, run_batch
-from tcpe_cli.cli import app
 from tcpe_cli.errors import SettingsError
 from tcpe_cli.io import write_c3d, write_vicon_csv
 from tcpe_cli.pipeline.settings import Settings
 from tcpe_cli.simulate import simulate_trial
 
-HAS_DASK = importlib.util.find_spec("distributed") is not None
-if HAS_DASK:
-    from test_dask import cluster  # noqa: F401 - the fixture: a local Dask cluster
-
-runner = CliRunner()
-
-
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args])
+HAS_DASK = importlib.util.find_spec("distributed") is not None  # the fixture: conftest.py
 
 
 @pytest.fixture(scope="module")

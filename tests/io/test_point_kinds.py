@@ -5,15 +5,12 @@ as markers in mm, numbered, and could be picked by ``markersA-B``."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import ezc3d
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from typer.testing import CliRunner
+from _shared import DATA, invoke
 
-from tcpe_cli.cli import app
 from tcpe_cli.errors import InputFileError, SelectionError
 from tcpe_cli.io import read_trial, write_c3d
 from tcpe_cli.io.c3d import write_c3d_arrays
@@ -23,8 +20,6 @@ from tcpe_cli.pipeline.settings import Settings
 from tcpe_cli.simulate import simulate_trial
 from tcpe_cli.trial import Trial
 
-DATA = Path(__file__).parent / "data"
-runner = CliRunner()
 PYCGM = DATA / "pycgm_Sample_Static_first40.c3d"
 VICON = DATA / "FunctionalStatic_first10.c3d"
 
@@ -37,10 +32,6 @@ EXTRA = {
     "SCALARS": ["LStepLength"],
     "REACTIONS": ["LGroundReaction"],
 }
-
-
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args])
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import reference_tcpe as ref
-from conftest import make_soft_tissue_trial
+from _synthetic import make_soft_tissue_trial
 
 from tcpe_cli.engine import EngineSettings, analyse_cluster
 

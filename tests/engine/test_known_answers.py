@@ -12,7 +12,7 @@ import os
 import numpy as np
 import pytest
 import reference_tcpe as ref
-from conftest import make_soft_tissue_trial, random_cluster
+from _synthetic import make_soft_tissue_trial, random_cluster
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation

@@ -3,13 +3,12 @@ ill-conditioned homogeneous fit, a reference that is not rigid, and the messages
 selections and tables (issue 11, 'Reports that say what they can and cannot know')."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from conftest import pendulum as swinging_rod
-from typer.testing import CliRunner
+from _shared import DATA, runner
+from _synthetic import pendulum as swinging_rod
 
 from tcpe_cli.cli import app
 from tcpe_cli.engine.lsq import HD_CONDITIONING_LIMIT, cluster_fits
@@ -34,7 +33,6 @@ from tcpe_cli.pipeline.table1 import TABLE_METHODS, ReportKind, pooled_report, t
 from tcpe_cli.simulate import simulate_trial
 from tcpe_cli.trial import Trial
 
-DATA = Path(__file__).parent / "data"
 #: Real files (tests/data/PROVENANCE.md): a Vicon static trial with 5-marker thigh clusters, and
 #: the c3d.org sample whose first four markers are foot and shank markers.
 STATIC = DATA / "FunctionalStatic_first10.c3d"
@@ -42,7 +40,6 @@ PC_REAL = DATA / "pc_real.c3d"
 PYCGM = DATA / "pycgm_Sample_Static_first40.c3d"
 PELVIS = "LASI,RASI,LPSI,RPSI"
 FLAT = "RF01,RF02,RF04,RF05"  # a nearly planar four-marker thigh cluster
-runner = CliRunner()
 
 
 def report_of(tr, name="t"):
@@ -51,7 +48,7 @@ def report_of(tr, name="t"):
 
 
 def pendulum(n_frames=240, n_soft=6, seed=0):
-    """The shared swinging rod (conftest), with a small artefact, its first frame numbered 1."""
+    """The shared swinging rod (_synthetic.py), with a small artefact, its first frame numbered 1."""
     return swinging_rod(n_frames, n_soft, seed, wobble=3.0, first_frame=1)[0]
 
 

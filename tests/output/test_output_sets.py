@@ -7,9 +7,8 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
-from typer.testing import CliRunner
+from _shared import TCPE, invoke
 
-from tcpe_cli.cli import app
 from tcpe_cli.io import write_c3d
 from tcpe_cli.simulate import simulate_trial
 
@@ -19,10 +18,6 @@ def trial(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("trial") / "swing.c3d"
     write_c3d(simulate_trial(31, n_cycles=1), path)
     return path
-
-
-def invoke(*args):
-    return CliRunner().invoke(app, [str(a) for a in args])
 
 
 def contents(folder: Path) -> dict[str, bytes]:
@@ -121,11 +116,9 @@ def test_an_interrupted_run_leaves_no_staging_folder(trial, tmp_path, monkeypatc
 def _tcpe(*args, env=None):
     import os
     import subprocess
-    import sys
 
-    tcpe = Path(sys.executable).parent / "tcpe"
     return subprocess.run(
-        [tcpe, *map(str, args)],
+        [TCPE, *map(str, args)],
         capture_output=True,
         text=True,
         timeout=120,
@@ -149,12 +142,10 @@ def test_simulate_into_a_file_or_an_impossible_folder_is_one_line(tmp_path, wher
 @pytest.mark.skipif(not Path("/dev/full").exists(), reason="no /dev/full here")
 def test_standard_output_on_a_full_device_is_one_line(trial, tmp_path):
     import subprocess
-    import sys
 
-    tcpe = Path(sys.executable).parent / "tcpe"
     with open("/dev/full", "w") as full:
         done = subprocess.run(
-            [tcpe, "run", trial, "--out", tmp_path, "--no-plots"],
+            [TCPE, "run", trial, "--out", tmp_path, "--no-plots"],
             stdout=full,
             stderr=subprocess.PIPE,
             text=True,

@@ -1,4 +1,4 @@
-"""Issue 12 end to end: segments, a static trial, landmarks, joints and the STA-compensated
+"""Segments end to end (issue 12): segments, a static trial, landmarks, joints and the STA-compensated
 exports, through the command line (``tcpe run`` and ``tcpe batch``) and ``process_file``.
 
 Real recordings only:
@@ -22,23 +22,20 @@ from __future__ import annotations
 import json
 import shutil
 import warnings
-from pathlib import Path
 
 import ezc3d
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from _shared import DATA, invoke
 from scipy.spatial.transform import Rotation
-from typer.testing import CliRunner
 
 from tcpe_cli.batching.work import RunOptions, process_file
-from tcpe_cli.cli import app
 from tcpe_cli.engine import METHODS
 from tcpe_cli.io import read_trial
 from tcpe_cli.io.c3d import write_c3d_arrays
 from tcpe_cli.pipeline.settings import Joint, Segment, Settings
 
-DATA = Path(__file__).parent / "data"
 LHIP = DATA / "FunctionalLHip_first120.c3d"
 STATIC = DATA / "FunctionalStatic_first10.c3d"
 PC_INT = DATA / "pc_int.c3d"
@@ -121,12 +118,6 @@ PC_ARGS = [
     "--min-group",
     1,
 ]
-
-runner = CliRunner()
-
-
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args])
 
 
 def read_quietly(path):
@@ -662,6 +653,7 @@ def test_exported_c3d_read_back_by_the_c3d_package(case, request):
 
 def opensim_table(path):
     opensim = pytest.importorskip("opensim")
+
     t = opensim.TimeSeriesTableVec3(str(path))
     flat = t.flatten()  # kept in a name: a temporary's matrix would outlive it
     values = np.array(flat.getMatrix().to_numpy()).reshape(t.getNumRows(), t.getNumColumns(), 3)

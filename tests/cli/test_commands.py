@@ -2,18 +2,14 @@
 
 import json
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from typer.testing import CliRunner
+from _shared import TCPE, invoke
 
-from tcpe_cli.cli import app
 from tcpe_cli.io import read_trial, write_c3d, write_vicon_csv
 from tcpe_cli.simulate import simulate_trial
-
-runner = CliRunner()
 
 
 @pytest.fixture(scope="module")
@@ -24,10 +20,6 @@ def trials(tmp_path_factory):
     write_c3d(trial, folder / "short.c3d")
     write_vicon_csv(trial, folder / "short.csv", subject="Pendulum")
     return folder
-
-
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args])
 
 
 def test_info_numbers_every_marker(trials):
@@ -219,7 +211,6 @@ def test_sigterm_leaves_no_partial_output(tmp_path):
     folder) removes its temporary files and its staging folder."""
     import signal
     import subprocess
-    import sys
     import time
 
     trial = simulate_trial(12, n_cycles=1)
@@ -228,9 +219,8 @@ def test_sigterm_leaves_no_partial_output(tmp_path):
 
     write_vicon_csv(Trial(trial.labels, long, 120.0), tmp_path / "long.csv", subject="P")
     out = tmp_path / "out"
-    tcpe = Path(sys.executable).parent / "tcpe"
     proc = subprocess.Popen(
-        [tcpe, "run", tmp_path / "long.csv", "--out", out, "--no-plots", "--triangles"],
+        [TCPE, "run", tmp_path / "long.csv", "--out", out, "--no-plots", "--triangles"],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )

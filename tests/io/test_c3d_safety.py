@@ -14,6 +14,7 @@ from pathlib import Path
 import ezc3d
 import numpy as np
 import pytest
+from _shared import DATA
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -28,7 +29,6 @@ from tcpe_cli.io import c3d as c3d_module
 from tcpe_cli.io.c3d import write_c3d_arrays
 from tcpe_cli.io.c3d_header import read_c3d_layout
 
-DATA = Path(__file__).parent / "data"
 posix_only = pytest.mark.skipif(sys.platform == "win32", reason="needs POSIX signals")
 linux_only = pytest.mark.skipif(
     not sys.platform.startswith("linux"), reason="needs RLIMIT_AS enforced (Linux)"

@@ -11,22 +11,20 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from _shared import DATA, SAMPLE_TRIAL, invoke
 from matplotlib.figure import Figure
-from typer.testing import CliRunner
 
 import tcpe_cli
 from tcpe_cli.api import TcpeWarning
-from tcpe_cli.cli import app
 from tcpe_cli.errors import SelectionError
 from tcpe_cli.io import read_trial
 from tcpe_cli.output.parquet import METADATA_KEY, TriangleTableWriter
 
-SAMPLE = Path(__file__).parents[1] / "sample_data" / "pendulum_trial1.c3d"
-runner = CliRunner()
+SAMPLE = SAMPLE_TRIAL
 
 
 def tcpe(*args):
-    result = runner.invoke(app, [str(a) for a in args])
+    result = invoke(*args)
     assert result.exit_code == 0, result.output
     return result
 
@@ -204,7 +202,7 @@ def test_import_stays_light_and_exports_the_api():
 def test_the_default_reference_must_be_rigid_a_passed_one_is_warned_about():
     """As on the command line: left out, markers 1-4 are refused where they are not rigid;
     passed, even as the same text, they are the caller's choice (a warning)."""
-    not_rigid = Path(__file__).parent / "data" / "pc_real.c3d"  # markers 1-4 on foot and shank
+    not_rigid = DATA / "pc_real.c3d"  # markers 1-4 on foot and shank
     cluster = "RTH1,RTH2,RTH3,RSK2"
     with pytest.raises(
         SelectionError,

@@ -1,19 +1,14 @@
 """Bad input through the command line: one clear line naming the file, the right exit status,
 no traceback, and no output left behind (issue 4's list of cases)."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
-from typer.testing import CliRunner
+from _shared import DATA, TCPE, runner
 
 from tcpe_cli.cli import app
 from tcpe_cli.io import write_c3d, write_vicon_csv
 from tcpe_cli.simulate import simulate_trial
 from tcpe_cli.trial import Trial
-
-DATA = Path(__file__).parent / "data"
-runner = CliRunner()
 
 
 @pytest.fixture(scope="module")
@@ -198,10 +193,8 @@ def test_corrupted_csv_bytes_read_or_refused_in_time(tmp_path, base):
 )
 def test_the_console_script_gives_usage_errors_in_one_line(args, words):
     import subprocess
-    import sys
 
-    tcpe = Path(sys.executable).parent / "tcpe"
-    done = subprocess.run([tcpe, *args], capture_output=True, text=True, timeout=60, check=False)
+    done = subprocess.run([TCPE, *args], capture_output=True, text=True, timeout=60, check=False)
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("tcpe: error:"), done.stderr

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
+from _shared import runner
 
 from tcpe_cli.batching.work import RunOptions, process_file
 from tcpe_cli.cli import app
@@ -31,7 +31,7 @@ def test_the_estimate_reproduces_the_benchmark_rates():
 
 def test_a_costly_cluster_is_announced_before_the_engine_starts(trial, tmp_path, monkeypatch):
     monkeypatch.setattr(cost, "SECONDS_PER_TCPE", 1.0)  # as if each TCPE took a second a frame
-    result = CliRunner().invoke(app, ["run", str(trial), "--out", str(tmp_path), "--no-plots"])
+    result = runner.invoke(app, ["run", str(trial), "--out", str(tmp_path), "--no-plots"])
     assert result.exit_code == 0, result.output
     notes = [line for line in result.output.splitlines() if line.startswith("tcpe: note:")]
     assert len(notes) == 1
@@ -40,7 +40,7 @@ def test_a_costly_cluster_is_announced_before_the_engine_starts(trial, tmp_path,
 
 
 def test_an_ordinary_run_says_nothing_of_its_cost(trial, tmp_path):
-    result = CliRunner().invoke(app, ["run", str(trial), "--out", str(tmp_path), "--no-plots"])
+    result = runner.invoke(app, ["run", str(trial), "--out", str(tmp_path), "--no-plots"])
     assert result.exit_code == 0 and "tcpe: note:" not in result.output
 
 
@@ -85,7 +85,7 @@ def test_threads_beyond_the_cores_are_not_started(monkeypatch):
 
 
 def test_too_many_threads_is_said_once(trial, tmp_path):
-    result = CliRunner().invoke(
+    result = runner.invoke(
         app, ["run", str(trial), "--out", str(tmp_path), "--no-plots", "--threads", "1000"]
     )
     assert result.exit_code == 0, result.output

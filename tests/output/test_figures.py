@@ -17,6 +17,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from _shared import ROOT
 
 from tcpe_cli.output.figure_data import FigureSummary, summarise_trial
 from tcpe_cli.output.html import batch_html, trial_html, write_batch_html
@@ -33,7 +34,6 @@ from tcpe_cli.output import figures  # imports matplotlib
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 FIGURES = ("angles", "strain", "rotation", "selection")
-ROOT = Path(__file__).resolve().parent.parent
 
 
 def small_trial(seed: int = 3) -> Trial:

@@ -7,10 +7,9 @@ per-frame loops, a real rigid box, and a real static + motion pair of one subjec
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from _shared import DATA
 from scipy.spatial.transform import Rotation
 
 from tcpe_cli.engine import analyse_cluster
@@ -31,7 +30,6 @@ from tcpe_cli.pipeline.settings import Settings, parse_frame_range
 from tcpe_cli.pipeline.static import static_frames, static_reference
 from tcpe_cli.trial import Trial
 
-DATA = Path(__file__).parent / "data"
 THIGH = ["LF01", "LF02", "LF03", "LF04", "LF05"]
 SHANK = ["LT01", "LT02", "LT03", "LT04", "LT05"]
 TCPE_METHODS = ["all", "combined", "E", "dphi"]

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import itertools
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _shared import SAMPLE_DATA
 
 from tcpe_cli.simulate import (
     LABELS,
@@ -17,7 +17,6 @@ from tcpe_cli.simulate import (
 )
 from tcpe_cli.trial import Trial
 
-SAMPLE_DATA = Path(__file__).parent.parent / "sample_data"
 SAMPLE_FILES = [f"pendulum_trial{k}.c3d" for k in range(1, 5)] + ["pendulum_trial5.csv"]
 
 

@@ -9,29 +9,20 @@ from __future__ import annotations
 import re
 import shutil
 import subprocess
-import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
+from _shared import DATA, TCPE, invoke
 
-from tcpe_cli.cli import app
 from tcpe_cli.errors import InputFileError, SelectionError
 from tcpe_cli.io import InputFileWarning, read_trial
 from tcpe_cli.io.c3d import write_c3d_arrays
 from tcpe_cli.pipeline.labels import parse_axis
 from tcpe_cli.simulate import simulate_trial
 
-DATA = Path(__file__).parent / "data"
-TCPE = Path(sys.executable).parent / "tcpe"
 BLANK_UNITS = "POINT:UNITS is blank: coordinates read as mm"
-runner = CliRunner()
-
-
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args])
 
 
 def tcpe(*args, cwd: Path) -> subprocess.CompletedProcess:

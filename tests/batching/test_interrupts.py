@@ -11,14 +11,13 @@ import os
 import re
 import signal
 import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
+from _shared import TCPE, runner
 
 from tcpe_cli.batching.locks import LOCK_NAME, folder_lock
 from tcpe_cli.cli import app
@@ -30,7 +29,6 @@ pytestmark = pytest.mark.skipif(
     not Path("/proc/self/stat").exists(), reason="reads the process table from /proc"
 )
 
-TCPE = Path(sys.executable).parent / "tcpe"
 N_TRIALS = 6
 # what the batch says last when interrupted
 SUMMARY = re.compile(
@@ -311,7 +309,6 @@ def test_without_out_the_report_folder_and_the_trial_folders_are_locked(
 ):
     """Without --out the pooled report goes in the current folder and the outputs beside the
     trials: a batch refuses while either folder is locked by another batch."""
-    runner = CliRunner()
     work = tmp_path / "work"
     work.mkdir()
     monkeypatch.chdir(work)

@@ -12,11 +12,11 @@ and pyomeca_markers_first60.csv (a Vicon CSV export: the C3D built from scratch)
 from __future__ import annotations
 
 import warnings
-from pathlib import Path
 
 import ezc3d
 import numpy as np
 import pytest
+from _shared import DATA
 
 from tcpe_cli.errors import OutputError
 from tcpe_cli.io import read_c3d, read_trial
@@ -25,7 +25,6 @@ from tcpe_cli.io.common import unique_labels
 from tcpe_cli.output.c3d_export import MEASURED_SUFFIX, write_c3d_export
 from tcpe_cli.output.trc import write_trc
 
-DATA = Path(__file__).parent / "data"
 VICON = DATA / "FunctionalStatic_first10.c3d"
 PC_INT = DATA / "pc_int.c3d"
 SPRINT = DATA / "ktk_sprintbasket_first60.c3d"
@@ -113,6 +112,7 @@ def read_with_c3d_package(path):
     """(reader, points (n_frames, n_points, 5), analogs (n_frames, n_channels, per frame))
     as the `c3d` package reads them; the reader keeps the file open for its parameters."""
     c3d = pytest.importorskip("c3d")
+
     with open(path, "rb") as f, warnings.catch_warnings():
         warnings.simplefilter("ignore")  # 'No analog data found in file.'
         reader = c3d.Reader(f)
@@ -145,6 +145,7 @@ def expected(xyz_mm, factor):
 def trc_table(path):
     """(labels, times, points (n_frames, n_markers, 3), metadata) as OpenSim reads a TRC."""
     opensim = pytest.importorskip("opensim")
+
     table = opensim.TimeSeriesTableVec3(str(path))
     flat = table.flatten()  # kept in a name: a temporary's matrix would outlive it
     matrix = flat.getMatrix()

@@ -9,12 +9,12 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
+from _shared import DATA, runner
 
 import tcpe_cli
 from tcpe_cli.cli import app
 from tcpe_cli.io import read_trial
 
-DATA = Path(__file__).parent / "data"
 MOTION = DATA / "FunctionalLHip_first120.c3d"
 STATIC = DATA / "FunctionalStatic_first10.c3d"
 THIGH = ["LF01", "LF02", "LF03", "LF04", "LF05"]
@@ -58,10 +58,8 @@ def result():
 
 @pytest.fixture(scope="module")
 def written(tmp_path_factory):
-    from typer.testing import CliRunner
-
     folder = tmp_path_factory.mktemp("run")
-    outcome = CliRunner().invoke(app, [*COMMAND, "--out", str(folder)])
+    outcome = runner.invoke(app, [*COMMAND, "--out", str(folder)])
     assert outcome.exit_code == 0, outcome.output
     return folder
 

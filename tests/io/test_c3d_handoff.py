@@ -19,6 +19,7 @@ from types import SimpleNamespace
 import ezc3d
 import numpy as np
 import pytest
+from _shared import DATA
 
 from tcpe_cli.errors import InputFileError, ParseFailedError
 from tcpe_cli.io import (
@@ -32,7 +33,6 @@ from tcpe_cli.io import (
 from tcpe_cli.io import c3d as c3d_module
 from tcpe_cli.io.c3d import C3DReading, write_c3d_arrays
 
-DATA = Path(__file__).parent / "data"
 posix_only = pytest.mark.skipif(sys.platform == "win32", reason="needs POSIX signals")
 
 
