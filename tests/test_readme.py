@@ -3,7 +3,8 @@
 Each ```python block of the section runs in a fresh folder holding the sample data, as a reader
 would run it: a block of ``>>>`` lines as a doctest (its printed outputs checked), any other as
 a script, whose results are then checked against :func:`tcpe_cli.analyse` on the same file. A
-block that imports kineticstoolkit or pyomeca is skipped where that library is not installed.
+block that imports kineticstoolkit is skipped where it is not installed (it is not in the test
+extra); pyomeca is in the extra, so its block always runs.
 """
 
 import doctest
@@ -60,9 +61,10 @@ def test_the_section_has_its_examples():
 
 @pytest.mark.parametrize("line, code", BLOCKS, ids=[f"line{line + 1}" for line, _ in BLOCKS])
 def test_readme_block_runs(line, code, in_sample_folder, analysed):
-    for name in imported(code) & {"kineticstoolkit", "pyomeca"}:
-        if importlib.util.find_spec(name) is None:
-            pytest.skip(f"{name} is not installed")
+    # pyomeca is in the test extra (a missing one fails here); kineticstoolkit is not (about
+    # 250 MB): its block runs where it is installed
+    if "kineticstoolkit" in imported(code) and importlib.util.find_spec("kineticstoolkit") is None:
+        pytest.skip("kineticstoolkit is not installed")
     if ">>>" in code:
         test = doctest.DocTestParser().get_doctest(code, {}, "README", "README.md", line)
         runner = doctest.DocTestRunner(

@@ -2,7 +2,6 @@
 side, trials of one name in several folders, hidden folders, several roots, a Dask cluster
 reached with relative paths, scheduler addresses of the wrong form."""
 
-import importlib.util
 import json
 import re
 import shutil
@@ -16,8 +15,6 @@ from tcpe_cli.errors import SettingsError
 from tcpe_cli.io import write_c3d, write_vicon_csv
 from tcpe_cli.pipeline.settings import Settings
 from tcpe_cli.simulate import simulate_trial
-
-HAS_DASK = importlib.util.find_spec("distributed") is not None  # the fixture: conftest.py
 
 
 @pytest.fixture(scope="module")
@@ -166,7 +163,6 @@ def test_a_scheduler_address_of_the_wrong_form_is_one_line_and_exit_2(
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.skipif(not HAS_DASK, reason="needs dask.distributed")
 def test_a_value_error_from_dask_is_a_settings_error(monkeypatch):
     import dask.distributed
 
@@ -181,7 +177,6 @@ def test_a_value_error_from_dask_is_a_settings_error(monkeypatch):
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not HAS_DASK, reason="needs dask.distributed")
 def test_dask_with_relative_paths_resolves_them_on_the_client(
     request, trial_files, tmp_path, monkeypatch
 ):

@@ -12,8 +12,6 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-pytest.importorskip("dask.distributed")
-
 from tcpe_cli.batching.runner import RunOptions, run_batch
 from tcpe_cli.io import write_c3d
 from tcpe_cli.pipeline.settings import Settings

@@ -652,7 +652,7 @@ def test_exported_c3d_read_back_by_the_c3d_package(case, request):
 
 
 def opensim_table(path):
-    opensim = pytest.importorskip("opensim")
+    import opensim
 
     t = opensim.TimeSeriesTableVec3(str(path))
     flat = t.flatten()  # kept in a name: a temporary's matrix would outlive it

@@ -111,7 +111,7 @@ def ezc3d_labels(c3d):
 def read_with_c3d_package(path):
     """(reader, points (n_frames, n_points, 5), analogs (n_frames, n_channels, per frame))
     as the `c3d` package reads them; the reader keeps the file open for its parameters."""
-    c3d = pytest.importorskip("c3d")
+    import c3d
 
     with open(path, "rb") as f, warnings.catch_warnings():
         warnings.simplefilter("ignore")  # 'No analog data found in file.'
@@ -144,7 +144,7 @@ def expected(xyz_mm, factor):
 
 def trc_table(path):
     """(labels, times, points (n_frames, n_markers, 3), metadata) as OpenSim reads a TRC."""
-    opensim = pytest.importorskip("opensim")
+    import opensim
 
     table = opensim.TimeSeriesTableVec3(str(path))
     flat = table.flatten()  # kept in a name: a temporary's matrix would outlive it

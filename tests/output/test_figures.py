@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 from _shared import ROOT
 
+from tcpe_cli.output import figures  # imports matplotlib, a core dependency
 from tcpe_cli.output.figure_data import FigureSummary, summarise_trial
 from tcpe_cli.output.html import batch_html, trial_html, write_batch_html
 from tcpe_cli.output.paths import output_paths
@@ -26,42 +27,18 @@ from tcpe_cli.output.report import table_markdown
 from tcpe_cli.pipeline.analysis import analyse_trial
 from tcpe_cli.pipeline.settings import Settings
 from tcpe_cli.pipeline.table1 import pooled_report, table1, trial_errors
+from tcpe_cli.simulate import simulate_trial
 from tcpe_cli.trial import Trial
-
-matplotlib = pytest.importorskip("matplotlib")  # the 'plots' extra
-
-from tcpe_cli.output import figures  # imports matplotlib
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 FIGURES = ("angles", "strain", "rotation", "selection")
 
 
 def small_trial(seed: int = 3) -> Trial:
-    """A short pendulum trial: the simulator's, or 4 rigid + 5 soft markers built here."""
-    try:
-        from tcpe_cli.simulate import simulate_trial
-    except ImportError:
-        simulate_trial = None
-    if simulate_trial is not None:
-        return dataclasses.replace(
-            simulate_trial(seed, n_cycles=1), source=Path(f"pendulum_seed{seed}.c3d")
-        )
-    rng = np.random.default_rng(seed)
-    t = np.arange(240) / 120.0
-    theta = np.deg2rad(35.0) * np.sin(2 * np.pi * 0.8 * t)
-    c, s = np.cos(theta), np.sin(theta)
-    R = np.zeros((len(t), 3, 3))
-    R[:, 0, 0] = 1.0
-    R[:, 1, 1], R[:, 1, 2], R[:, 2, 1], R[:, 2, 2] = c, -s, s, c
-    rigid = np.array([[-60.0, 0, 0], [60, 0, 0], [0, 0, -200], [0, 20, -400]])
-    soft = np.array(
-        [[0.0, 40, -450], [40, 30, -480], [-40, 35, -470], [10, 60, -500], [-20, 50, -520]]
+    """A short pendulum trial of the simulator."""
+    return dataclasses.replace(
+        simulate_trial(seed, n_cycles=1), source=Path(f"pendulum_seed{seed}.c3d")
     )
-    wobble = 8.0 * np.sin(2 * np.pi * 2.0 * t)[:, None, None] * rng.normal(size=(1, 5, 3))
-    body = np.concatenate([np.broadcast_to(rigid, (len(t), 4, 3)), soft + wobble], axis=1)
-    points = np.einsum("fij,fnj->fni", R, body) + rng.normal(0, 0.2, (len(t), 9, 3))
-    labels = ["AXIS1", "AXIS2", "ROD1", "ROD2"] + [f"SOFT{i}" for i in range(1, 6)]
-    return Trial(labels, points, 120.0, source=Path(f"pendulum_seed{seed}.c3d"))
 
 
 def analysed(settings: Settings):

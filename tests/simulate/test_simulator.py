@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 from _shared import SAMPLE_DATA
 
+from tcpe_cli.engine import analyse_cluster
+from tcpe_cli.io import read_trial
 from tcpe_cli.simulate import (
     LABELS,
     PendulumRig,
@@ -195,11 +197,10 @@ def test_gaps_are_short_and_on_soft_markers():
 
 
 def test_tcpe_beats_least_squares_on_sample_trials(sample_trials):
-    engine = pytest.importorskip("tcpe_cli.engine")
     errors: dict[str, list[np.ndarray]] = {}
     for trial in sample_trials:
         p = trial.points
-        res = engine.analyse_cluster(
+        res = analyse_cluster(
             p[:, 4:], p[0, 4:], p[0, 1] - p[0, 0], true_points=p[:, :4], true_reference=p[0, :4]
         )
         for m in ("all", "combined", "E", "dphi", "HD", "RB"):
@@ -211,12 +212,11 @@ def test_tcpe_beats_least_squares_on_sample_trials(sample_trials):
 
 
 def test_written_files_read_back(tmp_path, sample_trials):
-    io = pytest.importorskip("tcpe_cli.io")
     paths = write_sample_data(tmp_path)
     assert [p.name for p in paths] == SAMPLE_FILES
     for path, trial in zip(paths, sample_trials):
         assert path.stat().st_size < 1_000_000
-        back = io.read_trial(path)
+        back = read_trial(path)
         assert back.labels == trial.labels
         assert back.rate == trial.rate
         assert back.first_frame == trial.first_frame
@@ -227,11 +227,7 @@ def test_written_files_read_back(tmp_path, sample_trials):
 
 @pytest.mark.parametrize("k", range(1, 6))
 def test_shipped_sample_data_is_the_simulators(k, sample_trials):
-    io = pytest.importorskip("tcpe_cli.io")
-    path = SAMPLE_DATA / SAMPLE_FILES[k - 1]
-    if not path.exists():
-        pytest.skip(f"{path} not generated yet")
-    back = io.read_trial(path)
+    back = read_trial(SAMPLE_DATA / SAMPLE_FILES[k - 1])
     trial = sample_trials[k - 1]
     assert back.labels == trial.labels and back.n_frames == trial.n_frames
     np.testing.assert_allclose(back.points, trial.points, rtol=0, atol=2e-3)
