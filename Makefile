@@ -25,11 +25,19 @@ gait: $(STAMP)
 reproduce: $(STAMP)
 	$(BIN)/tcpe batch sample_data --out reproduce_out --compare-paper
 
-test: $(STAMP)
-	$(BIN)/python -m pytest -q
+# The tests on every core (pytest-xdist; --dist worksteal: a worker that runs out of tests takes
+# some of another's). PYTHONDONTWRITEBYTECODE set empty: the processes the tests start (tcpe runs,
+# C3D parsers, batch workers) then import tcpe_cli from cached bytecode instead of compiling it
+# again each time, where the environment says not to write bytecode.
+PYTEST := PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest -q -n auto --dist worksteal
 
+# every test and every docstring's doctest (what CI runs)
+test: $(STAMP)
+	$(PYTEST)
+
+# all but the tests marked slow (a second or more each; make test runs them)
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(PYTEST) -m "not slow"
 
 lint: $(STAMP)
 	$(BIN)/python -m ruff check tcpe_cli tests benchmarks

@@ -97,3 +97,9 @@ def cluster(tmp_path):
             p.kill()
             p.wait()
         log.close()
+
+
+def pytest_collection_modifyitems(config, items):
+    """The tests marked slow run first (in their order, then the others in theirs): on several
+    workers (pytest-xdist) the longest work starts at once instead of last on one worker."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)

@@ -176,8 +176,10 @@ def test_wheel_without_extras_runs_and_names_the_dask_extra(tmp_path):
     bindir = venv / ("Scripts" if os.name == "nt" else "bin")
     python = bindir / "python"
     pip = [sys.executable, "-m", "pip", "--python", python] if outer_pip else [python, "-m", "pip"]
+    # no extras; --no-compile: byte-compiling the dependencies' sources (numpy, scipy, pandas,
+    # matplotlib...) is half the install's time and no part of what is checked here
     done = _run(
-        [*pip, "install", "--no-input", wheel],  # no extras
+        [*pip, "install", "--no-input", "--no-compile", wheel],
         cwd=tmp_path,
         env=env,
         timeout=240,

@@ -59,7 +59,17 @@ def test_the_section_has_its_examples():
     assert any("pyomeca" in names for _, names in kinds)
 
 
-@pytest.mark.parametrize("line, code", BLOCKS, ids=[f"line{line + 1}" for line, _ in BLOCKS])
+@pytest.mark.parametrize(
+    "line, code",
+    [
+        # the pyomeca block imports xarray and pyomeca (some seconds): slow
+        pytest.param(line, code, marks=pytest.mark.slow)
+        if "pyomeca" in imported(code)
+        else (line, code)
+        for line, code in BLOCKS
+    ],
+    ids=[f"line{line + 1}" for line, _ in BLOCKS],
+)
 def test_readme_block_runs(line, code, in_sample_folder, analysed):
     # pyomeca is in the test extra (a missing one fails here); kineticstoolkit is not (about
     # 250 MB): its block runs where it is installed

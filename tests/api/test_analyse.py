@@ -94,6 +94,7 @@ def test_triangles_have_the_per_tcpe_columns(result):
     assert list(first["tcpe"]) == result.trial_result.tcpe_labels
 
 
+@pytest.mark.slow
 def test_selections_as_lists_of_labels_and_of_indices(trial_file):
     labels = read_trial(trial_file).labels
     by_text = tcpe_cli.analyse(
@@ -125,6 +126,7 @@ def test_a_label_with_a_comma_is_selected_by_its_position(trial_file):
         tcpe_cli.analyse(trial, cluster=["SOFT,2", "SOFT2", "SOFT3"])
 
 
+@pytest.mark.slow
 def test_without_reference_as_tcpe_run_reference_none(trial_file, tmp_path):
     result = tcpe_cli.analyse(trial_file, reference=None)
     tcpe("run", trial_file, "--no-plots", "--reference", "none", "--out", tmp_path)
@@ -157,6 +159,7 @@ def test_save_with_triangles_writes_the_per_tcpe_table_as_tcpe_run_does(result, 
     assert saved.equals(result.triangles().astype({"tcpe": saved["tcpe"].dtype}))
 
 
+@pytest.mark.slow
 def test_save_with_plots_and_figures(result, tmp_path):
     paths = result.save(tmp_path, plots=True)
     assert all(p.is_file() for p in paths)
@@ -199,6 +202,7 @@ def test_import_stays_light_and_exports_the_api():
         tcpe_cli.no_such_name  # noqa: B018
 
 
+@pytest.mark.slow
 def test_the_default_reference_must_be_rigid_a_passed_one_is_warned_about():
     """As on the command line: left out, markers 1-4 are refused where they are not rigid;
     passed, even as the same text, they are the caller's choice (a warning)."""

@@ -54,6 +54,7 @@ def api(trials):
     return tcpe_cli.batch(trials, out=out), out
 
 
+@pytest.mark.slow
 def test_batch_writes_what_tcpe_batch_writes(api, cli_out):
     result, out = api
     assert sorted(p.name for p in out.iterdir()) == sorted(p.name for p in cli_out.iterdir())
@@ -67,6 +68,7 @@ def test_batch_writes_what_tcpe_batch_writes(api, cli_out):
     assert result.report_paths == [out / "tcpe-report.md", out / "tcpe-report.json"]
 
 
+@pytest.mark.slow
 def test_the_pooled_report_is_the_pooled_json(api, cli_out):
     result, _ = api
     pooled = json.loads((cli_out / "tcpe-report.json").read_text())
@@ -80,6 +82,7 @@ def test_the_pooled_report_is_the_pooled_json(api, cli_out):
     assert pooled["settings"]["reference_given"] is False  # the default, as the command's
 
 
+@pytest.mark.slow
 def test_one_summary_per_trial(api, cli_out):
     result, out = api
     assert result.failed == [] and result.interrupted is None
@@ -101,6 +104,7 @@ def test_one_summary_per_trial(api, cli_out):
     assert "5 trials" in repr(result)
 
 
+@pytest.mark.slow
 def test_a_list_of_files_and_a_file_that_fails(trials, tmp_path):
     broken = tmp_path / "broken.c3d"
     broken.write_bytes(b"not a c3d file at all" * 10)
@@ -123,6 +127,7 @@ def test_a_list_of_files_and_a_file_that_fails(trials, tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_selections_as_lists_and_the_paper_comparison(trials, tmp_path):
     one = [trials / "pendulum_trial1.c3d"]
     by_text = tcpe_cli.batch(one, out=tmp_path / "a", cluster="markers5-11", jobs=1)

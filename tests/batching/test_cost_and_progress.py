@@ -61,6 +61,7 @@ def test_progress_reaches_the_caller_after_every_chunk(trial, tmp_path):
     assert done == sorted(done) and len(done) >= 1
 
 
+@pytest.mark.slow
 def test_threads_beyond_the_cores_are_not_started(monkeypatch):
     from tcpe_cli.engine import cluster
 

@@ -78,6 +78,7 @@ def test_a_killed_worker_loses_no_file(cluster, trials, tmp_path):
     assert len(result.failures) == 0, [i.error for i in result.failures]
 
 
+@pytest.mark.slow
 def test_dask_is_imported_only_when_asked_for(trials, tmp_path):
     code = (
         "import sys\n"

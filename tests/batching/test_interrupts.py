@@ -189,6 +189,7 @@ def check_interrupted_batch(tool: Tool, out: Path, code: int, signame: str) -> d
     return {"done": int(done), "stopped": int(stopped), "not_started": int(not_started)}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("jobs", [2, 1])
 def test_ctrl_c_lets_the_running_trials_finish_then_writes_a_partial_report(
     start, archive, tmp_path, jobs
@@ -208,6 +209,7 @@ def test_ctrl_c_lets_the_running_trials_finish_then_writes_a_partial_report(
         assert any(line.startswith("tcpe: stopping: no new trial starts") for line in tool.lines)
 
 
+@pytest.mark.slow
 def test_a_second_ctrl_c_stops_the_running_trials_at_once(start, archive, tmp_path):
     out = tmp_path / "out"
     tool = start("batch", archive, "--out", out, "--jobs", 2)
@@ -223,6 +225,7 @@ def test_a_second_ctrl_c_stops_the_running_trials_at_once(start, archive, tmp_pa
     assert counts["stopped"] >= 1 or counts["done"] > running  # a trial may end meanwhile
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("to_group", [True, False], ids=["group", "main-process"])
 def test_sigterm_stops_the_batch_at_once(start, archive, tmp_path, to_group):
     """SIGTERM to the whole group (as systemd or a batch system sends it), or to the batch's
@@ -241,6 +244,7 @@ def test_sigterm_stops_the_batch_at_once(start, archive, tmp_path, to_group):
     assert counts["not_started"] >= 1
 
 
+@pytest.mark.slow
 def test_no_worker_outlives_a_killed_batch(start, archive, tmp_path):
     """SIGKILL of the batch's own process (it cannot clean up): its workers notice, stop their
     trials, remove what they were writing and end; so does the fork server."""
@@ -254,6 +258,7 @@ def test_no_worker_outlives_a_killed_batch(start, archive, tmp_path):
     assert_no_partial_file(out)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
 @pytest.mark.parametrize("phase", ["c3d-parser", "engine"])
 def test_run_interrupted_says_so_in_one_line(start, wide_c3d, tmp_path, signame, phase):
@@ -278,6 +283,7 @@ def test_run_interrupted_says_so_in_one_line(start, wide_c3d, tmp_path, signame,
     assert not out.exists() or list(out.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_a_second_batch_into_the_same_folder_refuses_at_once(start, archive, tmp_path):
     """Two batches into one --out: the second says which folder and which process holds it,
     exit 1; the lock goes with the first batch, however it ends (here SIGKILL)."""
@@ -304,6 +310,7 @@ def test_a_second_batch_into_the_same_folder_refuses_at_once(start, archive, tmp
         pass
 
 
+@pytest.mark.slow
 def test_without_out_the_report_folder_and_the_trial_folders_are_locked(
     archive, tmp_path, monkeypatch
 ):

@@ -173,6 +173,7 @@ def test_batch_of_nothing_fails(tmp_path):
     assert "no .c3d or .csv trial found" in result.output
 
 
+@pytest.mark.slow
 def test_batch_with_plots_links_each_trial_page(trials, tmp_path):
     src = tmp_path / "src"
     src.mkdir()
@@ -206,6 +207,7 @@ def test_two_trials_with_one_stem_in_one_folder_are_told_apart(trials, tmp_path)
     assert (tmp_path / "out" / "short.csv.tcpe.parquet").is_file()
 
 
+@pytest.mark.slow
 def test_sigterm_leaves_no_partial_output(tmp_path):
     """A run killed with SIGTERM while it writes (the per-TCPE table, streamed into the staging
     folder) removes its temporary files and its staging folder."""

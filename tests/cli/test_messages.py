@@ -51,6 +51,7 @@ def warning_lines(stderr: str) -> list[str]:
 # --- (b) a file's warnings: one line each, once ----------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", ["info", "run"])
 def test_a_file_warning_is_one_line_once(blank_units, command, tmp_path):
     args = ["--no-plots", "--out", tmp_path] if command == "run" else []
@@ -60,6 +61,7 @@ def test_a_file_warning_is_one_line_once(blank_units, command, tmp_path):
     assert warning_lines(done.stderr) == [f"tcpe: warning: trials/Gait.c3d: {BLANK_UNITS}"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("jobs", ["1", "2"])
 def test_batch_prints_each_trials_warnings_once_apart_from_its_progress(
     blank_units, jobs, tmp_path

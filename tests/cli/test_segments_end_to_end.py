@@ -289,6 +289,7 @@ def one_segment(tmp_path_factory):
     return table(out / "frame" / name), table(out / "static" / name), k
 
 
+@pytest.mark.slow
 def test_gait_run_writes_every_output_with_the_columns_named(gait, one_segment):
     out, stem = gait["out"], gait["stem"]
     names = {p.name for p in out.iterdir()}
@@ -365,6 +366,7 @@ def test_gait_run_writes_every_output_with_the_columns_named(gait, one_segment):
     assert set(report["joints"]) == {"knee"}
 
 
+@pytest.mark.slow
 def test_gait_markers_table_is_the_poses_applied_to_the_static(gait):
     """x = R X + t with the per-frame table's combined pose and X the static's mean posture
     (computed here): the markers and the landmarks, never in the static's frames' gaps."""
@@ -382,6 +384,7 @@ def test_gait_markers_table_is_the_poses_applied_to_the_static(gait):
             assert summary["max_mm"] == pytest.approx(np.nanmax(d), rel=1e-9)
 
 
+@pytest.mark.slow
 def test_gait_knee_angles_and_landmark_distances_are_plausible(gait):
     check_joints(gait["frames"], gait["joints"], "knee", "thigh", "shank", "YXZ", METHODS[1:])
     joints = gait["joints"]
@@ -454,6 +457,10 @@ def pc_run(tmp_path_factory):
     }
 
 
+#: the gait run (its fixture runs the whole command with figures, about 6 s) is slow
+GAIT_CASE = pytest.param("gait", marks=pytest.mark.slow)
+
+
 def export_case(request, name):
     if name == "gait":
         run = request.getfixturevalue("gait")
@@ -492,7 +499,7 @@ def ezc3d_labels(c3d):
     return labels[: c3d["data"]["points"].shape[1]]
 
 
-@pytest.mark.parametrize("case", ["gait", "pc_int"])
+@pytest.mark.parametrize("case", [GAIT_CASE, "pc_int"])
 def test_exported_c3d_read_back_by_ezc3d(case, request):
     source, run, segments, landmarks = export_case(request, case)
     out = run["out"] / f"{run['stem']}.tcpe.c3d"
@@ -600,7 +607,7 @@ def read_with_c3d_package(path):
     return info, points, analogs
 
 
-@pytest.mark.parametrize("case", ["gait", "pc_int"])
+@pytest.mark.parametrize("case", [GAIT_CASE, "pc_int"])
 def test_exported_c3d_read_back_by_the_c3d_package(case, request):
     source, run, segments, landmarks = export_case(request, case)
     out = run["out"] / f"{run['stem']}.tcpe.c3d"
@@ -683,7 +690,7 @@ def check_trc(path, trial, replaced, added):
     np.testing.assert_allclose(values[~gap], want[~gap], atol=1e-6, rtol=0)
 
 
-@pytest.mark.parametrize("case", ["gait", "pc_int"])
+@pytest.mark.parametrize("case", [GAIT_CASE, "pc_int"])
 def test_exported_trc_read_back_by_opensim(case, request):
     _, run, segments, landmarks = export_case(request, case)
     replaced, added = expected_points(run, segments, landmarks)
@@ -722,6 +729,7 @@ def ktk(tmp_path_factory):
     }
 
 
+@pytest.mark.slow
 def test_ktk_pair_landmarks_joint_and_exports(ktk):
     trial, static = ktk["trial"], ktk["static"]
     assert trial.units == "m" and static.units == "m"
@@ -839,6 +847,7 @@ sequence = "YXZ"
 """
 
 
+@pytest.mark.slow
 def test_batch_with_a_segments_file_pools_each_segment(gait, tmp_path):
     trials = tmp_path / "trials"
     trials.mkdir()
@@ -919,6 +928,7 @@ def error_lines(result):
     return [line for line in result.output.splitlines() if line.startswith("tcpe: error:")]
 
 
+@pytest.mark.slow
 def test_static_missing_a_segment_marker_is_one_line_naming_it(tmp_path):
     static = read_quietly(STATIC)
     keep = [i for i, label in enumerate(static.labels) if label != "LT03"]

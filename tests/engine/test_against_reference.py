@@ -41,7 +41,14 @@ def _degenerate(trial):
     return points, reference
 
 
-@pytest.fixture(scope="module", params=list(CASES))
+#: the cases whose reference run (per frame, in Python) takes longest: slow (make test runs them)
+SLOW_CASES = {"n5", "n6-settings", "n7", "n7-degenerate"}
+
+
+@pytest.fixture(
+    scope="module",
+    params=[pytest.param(c, marks=pytest.mark.slow) if c in SLOW_CASES else c for c in CASES],
+)
 def pair(request):
     """(name, settings, engine result, reference result, trial) for one case."""
     n, n_frames, seed, threshold, min_group, modify = CASES[request.param]

@@ -34,6 +34,8 @@ PROPERTY = settings(
     max_examples=int(os.environ.get("TCPE_HYPOTHESIS_EXAMPLES", "25")), deadline=None, database=None
 )
 IMPLS = ["engine", "reference"]
+#: seven markers (35 TCPEs): the reference implementation takes a second or more, so slow
+SEVEN = pytest.param(7, marks=pytest.mark.slow)
 LAB_X = np.array([1.0, 0.0, 0.0])
 
 
@@ -74,7 +76,7 @@ def rigid_trial(rng, n_markers, n_frames):
 
 
 @pytest.mark.parametrize("impl", IMPLS)
-@pytest.mark.parametrize("n_markers", [4, 5, 7])
+@pytest.mark.parametrize("n_markers", [4, 5, SEVEN])
 def test_rigid_motion_is_recovered_exactly(impl, n_markers):
     """No strain anywhere, and every estimate is the applied rotation."""
     rng = np.random.default_rng(100 + n_markers)
@@ -299,7 +301,7 @@ def test_angle_about_axis_when_a_projection_vanishes(impl):
 
 
 @pytest.mark.parametrize("impl", IMPLS)
-@pytest.mark.parametrize("n_markers", [5, 7])
+@pytest.mark.parametrize("n_markers", [5, SEVEN])
 def test_missing_marker_equals_cluster_without_it(impl, n_markers):
     """Where marker k is missing, the result is that of the cluster without marker k."""
     rng = np.random.default_rng(200 + n_markers)
@@ -571,6 +573,7 @@ def test_psd_eigenvalues_of_singular_matrices(rank):
     assert np.all(eig[:, rank:] <= 1e-14 * eig[:, :1])
 
 
+@pytest.mark.slow
 def test_collinear_and_coplanar_clusters_have_no_rb_or_hd():
     rng = np.random.default_rng(3)
     for _ in range(100):

@@ -204,6 +204,7 @@ def test_file_ezc3d_rejects_leaves_no_temporary_file(scratch):
     assert left_behind(scratch) == []
 
 
+@pytest.mark.slow
 def test_real_crash_and_hang_leave_no_temporary_file(scratch):
     with pytest.raises(InputFileError, match="crash_segv_ezc3d172.c3d"):
         read_c3d(DATA / "crash_segv_ezc3d172.c3d")

@@ -139,6 +139,7 @@ def test_read_errors_of_the_system_become_input_file_error(tmp_path, monkeypatch
             read_trial(tmp_path / name)
 
 
+@pytest.mark.slow
 @settings(
     max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
@@ -199,6 +200,7 @@ def test_runaway_allocation_is_stopped_by_the_memory_cap(tmp_path):
     assert time.perf_counter() - start < 15
 
 
+@pytest.mark.slow
 def test_real_endless_loop_reproducer_meets_the_time_limit(tmp_path):
     # one byte (a parameter's group number) sends ezc3d 1.7.2 into an endless loop
     path = DATA / "hang_loop_ezc3d172.c3d"  # pc_real.c3d with byte 5093 set to 122
@@ -244,6 +246,7 @@ def test_nonpositive_time_limit_is_refused():
         read_c3d(DATA / "pc_real.c3d", parse_timeout=0)
 
 
+@pytest.mark.slow
 @linux_only
 def test_single_byte_corruptions_never_crash_the_caller(tmp_path):
     """Seeded single-byte changes in the header and parameter section: a Trial or an error."""

@@ -531,6 +531,7 @@ def trials(draw) -> Trial:
     return Trial(tuple(labels), points, rate, first_frame=first_frame)
 
 
+@pytest.mark.slow
 @settings(
     max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
@@ -548,6 +549,7 @@ garbage = st.text(
 )
 
 
+@pytest.mark.slow
 @settings(
     max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )

@@ -93,6 +93,7 @@ def embedded_pngs(page: str) -> list[bytes]:
     ]
 
 
+@pytest.mark.slow
 def test_trial_figures_and_page(tmp_path, with_reference):
     tr, report = with_reference
     paths = write_all(tmp_path, tr, report)
@@ -122,6 +123,7 @@ def test_trial_figures_and_page(tmp_path, with_reference):
     assert "Deformation" in page and f"{report.deformation['E_HD_max']:.3f}" in page
 
 
+@pytest.mark.slow
 def test_without_reference(tmp_path, without_reference):
     tr, report = without_reference
     assert "true" not in tr.result.angles
@@ -203,6 +205,7 @@ def test_deformed_window_is_clipped():
     assert figures.deformed_window(t, E) == (45, 56, 50)  # nothing defined: the middle
 
 
+@pytest.mark.slow
 def test_single_frame_and_gaps(tmp_path):
     trial = small_trial()
     points = trial.points.copy()
@@ -224,6 +227,7 @@ def test_needs_the_per_tcpe_arrays(with_reference):
         figures.render_trial_figures(thin)
 
 
+@pytest.mark.slow
 def test_no_figure_left_open(tmp_path, with_reference):
     tr, report = with_reference
     before = _open_pyplot_figures()
@@ -313,6 +317,7 @@ def trial_csv(tmp_path_factory) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_plots_off_does_not_import_matplotlib(tmp_path, trial_csv):
     proc = _python(
         "import sys, json\n"
@@ -329,6 +334,7 @@ def test_plots_off_does_not_import_matplotlib(tmp_path, trial_csv):
     assert not list(tmp_path.glob("*.png")) and not list(tmp_path.glob("*.html"))
 
 
+@pytest.mark.slow
 def test_process_file_with_plots(tmp_path, trial_csv):
     from tcpe_cli.batching.work import RunOptions, process_file
 
@@ -549,6 +555,7 @@ def test_many_tcpes_draw_a_capped_number_of_lines_and_a_band(without_reference):
         assert tcpe_points == np.isfinite(lines.phi).sum()
 
 
+@pytest.mark.slow
 def test_figures_from_chunks_are_the_figures_of_the_whole(with_reference):
     tr, report = with_reference
     thin = dataclasses.replace(
@@ -582,6 +589,7 @@ def test_long_lines_are_drawn_in_pieces():
     assert len(ax.get_lines()) == len(lines) + 1
 
 
+@pytest.mark.slow
 def test_process_file_keeps_no_per_tcpe_array(tmp_path, trial_csv, monkeypatch):
     from tcpe_cli.batching.work import RunOptions, process_file
     from tcpe_cli.pipeline.analysis import Analysis
@@ -622,6 +630,7 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 """
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(sys.platform != "linux", reason="ru_maxrss is in kB on Linux")
 def test_plots_cost_little_memory_on_a_long_trial(tmp_path):
     """30,000 frames of 7 markers (35 TCPEs): the figures add matplotlib and bounded drawing,

@@ -24,6 +24,7 @@ def contents(folder: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
 
 
+@pytest.mark.slow
 def test_a_run_that_fails_part_way_changes_no_earlier_output(trial, tmp_path, monkeypatch):
     out = tmp_path / "out"
     assert invoke("run", trial, "--out", out, "--triangles").exit_code == 0
@@ -64,6 +65,7 @@ def test_a_full_disk_while_writing_a_table_is_one_line(trial, tmp_path, monkeypa
     assert list((tmp_path / "out").iterdir()) == []
 
 
+@pytest.mark.slow
 def test_a_rerun_without_plots_removes_the_old_figures_and_says_so(trial, tmp_path):
     out = tmp_path / "out"
     assert invoke("run", trial, "--out", out, "--triangles").exit_code == 0
@@ -80,6 +82,7 @@ def test_a_rerun_without_plots_removes_the_old_figures_and_says_so(trial, tmp_pa
     assert "earlier run" in (out / "swing.tcpe-report.md").read_text()
 
 
+@pytest.mark.slow
 def test_a_folder_where_an_output_goes_is_one_line_and_nothing_moves(trial, tmp_path):
     out = tmp_path / "out"
     assert invoke("run", trial, "--out", out, "--no-plots").exit_code == 0

@@ -21,6 +21,7 @@ def test_five_trials_four_c3d_one_csv_each_under_1_mb():
     assert all(f.stat().st_size < 1_000_000 for f in files)
 
 
+@pytest.mark.slow
 def test_combined_beats_all_and_filtered_groups_beat_least_squares(pooled):
     rmse = {m: row["rmse"] for m, row in pooled.methods.items()}
     assert rmse["combined"] < rmse["all"]
@@ -29,6 +30,7 @@ def test_combined_beats_all_and_filtered_groups_beat_least_squares(pooled):
             assert rmse[group] < rmse[lsq], (group, lsq, rmse)
 
 
+@pytest.mark.slow
 def test_pooled_over_25_cycles_at_the_papers_order_of_deformation(pooled):
     assert len(pooled.trials) == 5
     d = pooled.deformation

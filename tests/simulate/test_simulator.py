@@ -196,6 +196,7 @@ def test_gaps_are_short_and_on_soft_markers():
     assert np.isnan(trial.points[missing]).all()
 
 
+@pytest.mark.slow
 def test_tcpe_beats_least_squares_on_sample_trials(sample_trials):
     errors: dict[str, list[np.ndarray]] = {}
     for trial in sample_trials:
@@ -211,6 +212,7 @@ def test_tcpe_beats_least_squares_on_sample_trials(sample_trials):
         assert rmse[m] < 0.9 * min(rmse["HD"], rmse["RB"]), rmse
 
 
+@pytest.mark.slow
 def test_written_files_read_back(tmp_path, sample_trials):
     paths = write_sample_data(tmp_path)
     assert [p.name for p in paths] == SAMPLE_FILES
@@ -225,6 +227,7 @@ def test_written_files_read_back(tmp_path, sample_trials):
         np.testing.assert_allclose(back.points, trial.points, rtol=0, atol=atol)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("k", range(1, 6))
 def test_shipped_sample_data_is_the_simulators(k, sample_trials):
     back = read_trial(SAMPLE_DATA / SAMPLE_FILES[k - 1])
