@@ -4,6 +4,12 @@ Each test starts ``tcpe`` in a process group of its own, as a shell with job con
 (``set -m``) does, sends it real signals (to the whole group, as a terminal's Ctrl-C does,
 unless the test says otherwise) and checks the exit status, what was said on stderr, that no
 process of the group is left and that no partial file is left.
+
+``tcpe`` starts with SIGINT at its default, as a foreground job's does, wherever the tests run: a
+shell leaves a background job's SIGINT ignored (``make test &``), the tests inherit that, and
+``tcpe`` rightly keeps an ignored SIGINT ignored, so a test that interrupts it gives it the
+default back first (``WITH_DEFAULT_SIGINT``). What a test proves about "at once" is shown by the
+outcome (the trials running then were stopped, none finished), not by a wall-clock bound.
 """
 
 import json
@@ -11,6 +17,7 @@ import os
 import re
 import signal
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -30,6 +37,15 @@ pytestmark = pytest.mark.skipif(
 )
 
 N_TRIALS = 6
+#: runs a command with SIGINT at its default disposition (the same process: exec)
+WITH_DEFAULT_SIGINT = [
+    sys.executable,
+    "-c",
+    (
+        "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); "
+        "os.execv(sys.argv[1], sys.argv[1:])"
+    ),
+]
 # what the batch says last when interrupted
 SUMMARY = re.compile(
     r"tcpe: interrupted \((SIGINT|SIGTERM)\): (\d+) of (\d+) trials done, "
@@ -50,6 +66,24 @@ def archive(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
+def long_archive(tmp_path_factory):
+    """Six trials, the first as short as `archive`'s, the five others about five times as long
+    (some 3.5 s of work each on an idle machine: a one-cycle trial repeated, 60,000 frames):
+    when the first is done, a trial that is running has seconds of work left, so it cannot end
+    between a signal and the stop it asks for, however loaded the machine."""
+    folder = tmp_path_factory.mktemp("long_archive")
+    for k in range(N_TRIALS):
+        trial = simulate_trial(30 + k, n_cycles=1)
+        points = (
+            np.tile(trial.points, (30, 1, 1))
+            if k == 0
+            else np.tile(trial.points, (150, 1, 1))[:60_000]
+        )
+        write_c3d(Trial(trial.labels, points, trial.rate), folder / f"t{k}.c3d")
+    return folder
+
+
+@pytest.fixture(scope="module")
 def wide_c3d(tmp_path_factory):
     """A C3D file that the parser process takes about a second to read (26k frames, 44 points)."""
     trial = simulate_trial(40, n_cycles=1)
@@ -62,12 +96,12 @@ def wide_c3d(tmp_path_factory):
 
 
 class Tool:
-    """``tcpe ARGS`` in a new session (its own process group, its pid the group's id), its
-    stderr read line by line as it comes."""
+    """``tcpe ARGS`` in a new session (its own process group, its pid the group's id), SIGINT
+    at its default, its stderr read line by line as it comes."""
 
     def __init__(self, *args, cwd=None):
         self.proc = subprocess.Popen(
-            [TCPE, *map(str, args)],
+            [*WITH_DEFAULT_SIGINT, TCPE, *map(str, args)],
             cwd=cwd,
             text=True,
             stdin=subprocess.DEVNULL,
@@ -210,38 +244,40 @@ def test_ctrl_c_lets_the_running_trials_finish_then_writes_a_partial_report(
 
 
 @pytest.mark.slow
-def test_a_second_ctrl_c_stops_the_running_trials_at_once(start, archive, tmp_path):
+def test_a_second_ctrl_c_stops_the_running_trials_at_once(start, long_archive, tmp_path):
+    """The second Ctrl-C stops the running trials instead of waiting for them: each had seconds
+    of work left (long_archive), so none is done after it and at least one is stopped."""
     out = tmp_path / "out"
-    tool = start("batch", archive, "--out", out, "--jobs", 2)
+    tool = start("batch", long_archive, "--out", out, "--jobs", 2)
     tool.wait_for(lambda: tool.progress() >= 1)
     tool.signal_group(signal.SIGINT)
     tool.wait_for(lambda: any("Ctrl-C again" in line for line in tool.lines))
-    running = tool.progress()
+    done_before = tool.progress()
     tool.signal_group(signal.SIGINT)
-    start = time.monotonic()
     code = tool.finish()
-    assert time.monotonic() - start < 3.0, "a second Ctrl-C must not wait for the trials"
     counts = check_interrupted_batch(tool, out, code, "SIGINT")
-    assert counts["stopped"] >= 1 or counts["done"] > running  # a trial may end meanwhile
+    assert counts["done"] == done_before, "a second Ctrl-C must not wait for the trials"
+    assert counts["stopped"] >= 1
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("to_group", [True, False], ids=["group", "main-process"])
-def test_sigterm_stops_the_batch_at_once(start, archive, tmp_path, to_group):
+def test_sigterm_stops_the_batch_at_once(start, long_archive, tmp_path, to_group):
     """SIGTERM to the whole group (as systemd or a batch system sends it), or to the batch's
-    own process only: the running trials are stopped and removed, the rest not started."""
+    own process only: the running trials are stopped and removed, the rest not started. The
+    running trials had seconds of work left (long_archive): none is done after the signal."""
     out = tmp_path / "out"
-    tool = start("batch", archive, "--out", out, "--jobs", 2)
+    tool = start("batch", long_archive, "--out", out, "--jobs", 2)
     tool.wait_for(lambda: tool.progress() >= 1)
+    done_before = tool.progress()
     if to_group:
         tool.signal_group(signal.SIGTERM)
     else:
         tool.proc.send_signal(signal.SIGTERM)
-    start = time.monotonic()
     code = tool.finish()
-    assert time.monotonic() - start < 3.0
     counts = check_interrupted_batch(tool, out, code, "SIGTERM")
-    assert counts["not_started"] >= 1
+    assert counts["done"] == done_before, "SIGTERM must not wait for the trials"
+    assert counts["stopped"] >= 1 and counts["not_started"] >= 1
 
 
 @pytest.mark.slow
@@ -284,21 +320,25 @@ def test_run_interrupted_says_so_in_one_line(start, wide_c3d, tmp_path, signame,
 
 
 @pytest.mark.slow
-def test_a_second_batch_into_the_same_folder_refuses_at_once(start, archive, tmp_path):
+def test_a_second_batch_into_the_same_folder_refuses_at_once(start, long_archive, tmp_path):
     """Two batches into one --out: the second says which folder and which process holds it,
-    exit 1; the lock goes with the first batch, however it ends (here SIGKILL)."""
+    exit 1, while the first is still running (it has some 17 s of work left: the second did not
+    wait for it); the lock goes with the first batch, however it ends (here SIGKILL)."""
     out = tmp_path / "out"
-    first = start("batch", archive, "--out", out, "--jobs", 1)
+    first = start("batch", long_archive, "--out", out, "--jobs", 1)
     first.wait_for(lambda: first.progress() >= 1)
     start = time.monotonic()
     second = subprocess.run(
-        [TCPE, "batch", archive, "--out", out, "--threshold", "0.2"],
+        [TCPE, "batch", long_archive, "--out", out, "--threshold", "0.2"],
         capture_output=True,
         text=True,
         timeout=60,
         check=False,
     )
+    # a bound a loaded 2-core machine meets: a tcpe start, its imports and a lock check take
+    # about 0.5 s idle; waiting for a lock would take until the first batch ends
     assert time.monotonic() - start < 10
+    assert first.proc.poll() is None, "the second batch waited for the first to end"
     assert second.returncode == 1
     lines = second.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"tcpe: error: {out}: another tcpe batch"), lines

@@ -239,7 +239,7 @@ def test_child_failing_half_way_leaves_no_temporary_file(
 
 @posix_only
 def test_interrupted_parent_stops_the_child_and_leaves_no_temporary_file(
-    scratch, tmp_path, monkeypatch
+    scratch, tmp_path, monkeypatch, sigint_raises
 ):
     pid_file = tmp_path / "child.pid"
     fake_worker(
@@ -304,12 +304,14 @@ def test_a_reading_left_unread_stops_its_child_and_leaves_no_temporary_file(
 
 def test_the_parse_timeout_of_a_reading_counts_from_its_start(scratch, tmp_path, monkeypatch):
     fake_worker(tmp_path, monkeypatch, "import time; time.sleep(60)\n")
-    with C3DReading(DATA / "pc_real.c3d", parse_timeout=0.5) as reading:
-        time.sleep(0.6)
+    with C3DReading(DATA / "pc_real.c3d", parse_timeout=1.5) as reading:
+        time.sleep(1.6)
         start = time.perf_counter()
-        with pytest.raises(ParseFailedError, match="did not finish within 0.5 s"):
+        with pytest.raises(ParseFailedError, match="did not finish within 1.5 s"):
             reading.trial()
-        assert time.perf_counter() - start < 0.4  # no more waiting: the time is up
+        # no more waiting: the time is up. Waiting again would take 1.5 s; raising at once takes
+        # milliseconds, well under 1.2 s on a loaded 2-core machine
+        assert time.perf_counter() - start < 1.2
     assert left_behind(scratch) == []
 
 

@@ -202,7 +202,9 @@ def test_a_run_on_a_c3d_imports_neither_pandas_nor_matplotlib_nor_ezc3d(trial, t
 
 
 @pytest.mark.skipif(not hasattr(__import__("signal"), "pthread_sigmask"), reason="POSIX only")
-def test_a_ctrl_c_while_the_set_moves_waits_until_it_has_moved(tmp_path, monkeypatch):
+def test_a_ctrl_c_while_the_set_moves_waits_until_it_has_moved(
+    tmp_path, monkeypatch, sigint_raises
+):
     import os
     import signal
 
@@ -227,7 +229,7 @@ def test_a_ctrl_c_while_the_set_moves_waits_until_it_has_moved(tmp_path, monkeyp
 
 
 def test_a_signal_during_the_move_leaves_a_complete_trial_its_caller_can_report(
-    trial, tmp_path, monkeypatch
+    trial, tmp_path, monkeypatch, sigint_raises
 ):
     """A batch worker interrupted while a trial's set moves into place still reports it: the
     signal comes through after the move, carrying the trial's result."""
