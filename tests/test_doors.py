@@ -6,11 +6,10 @@ from __future__ import annotations
 import inspect
 import pickle
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
+from _shared import DATA, SAMPLE_TRIAL, runner
 
 import tcpe_cli
 from tcpe_cli.cli import app
@@ -31,9 +30,7 @@ from tcpe_cli.errors import (
 from tcpe_cli.pipeline import defaults
 from tcpe_cli.pipeline.settings import Settings
 
-ROOT = Path(__file__).parents[1]
-SAMPLE = ROOT / "sample_data" / "pendulum_trial1.c3d"
-DATA = Path(__file__).parent / "data"
+SAMPLE = SAMPLE_TRIAL
 MOTION = DATA / "FunctionalLHip_first120.c3d"
 STATIC = DATA / "FunctionalStatic_first10.c3d"
 THIGH = ["LF01", "LF02", "LF03", "LF04", "LF05"]
@@ -123,7 +120,7 @@ def test_a_python_caller_reads_its_parameter_the_command_line_its_option(tmp_pat
         tcpe_cli.analyse(SAMPLE, cluster=["NOPE1", "NOPE2", "NOPE3"])
     assert str(caught.value).startswith("cluster=: no marker 'NOPE1' in this trial")
     assert caught.value.parameter == Parameter("cluster") and caught.value.path is None
-    result = CliRunner().invoke(
+    result = runner.invoke(
         app, ["run", str(SAMPLE), "--cluster", "NOPE1,NOPE2,NOPE3", "--out", str(tmp_path)]
     )
     assert result.exit_code == 2, result.output
@@ -131,7 +128,7 @@ def test_a_python_caller_reads_its_parameter_the_command_line_its_option(tmp_pat
     # a setting named inside a message follows the door too
     with pytest.raises(SettingsError, match="use min_group=1 "):
         tcpe_cli.analyse(SAMPLE, cluster="markers5-7")
-    result = CliRunner().invoke(
+    result = runner.invoke(
         app, ["run", str(SAMPLE), "--cluster", "markers5-7", "--out", str(tmp_path)]
     )
     assert result.exit_code == 2 and "use --min-group 1 " in result.output, result.output
@@ -195,6 +192,7 @@ def test_the_library_warns_under_one_base():
     assert issubclass(TcpeError, Exception)
 
 
+@pytest.mark.slow
 def test_save_writes_the_result_it_holds_without_reading_or_analysing_again(tmp_path, monkeypatch):
     from tcpe_cli.batching.work import process_file
     from tcpe_cli.pipeline.analysis import Analysis
@@ -263,5 +261,5 @@ def test_both_doors_plan_a_trial_with_plan_trial(tmp_path, monkeypatch):
     monkeypatch.setattr(products, "plan_trial", counting)
     monkeypatch.setattr(work, "plan_trial", counting)
     tcpe_cli.analyse(SAMPLE)
-    CliRunner().invoke(app, ["run", str(SAMPLE), "--out", str(tmp_path), "--no-plots"])
+    runner.invoke(app, ["run", str(SAMPLE), "--out", str(tmp_path), "--no-plots"])
     assert planned == ["pendulum_trial1", "pendulum_trial1"]
