@@ -115,6 +115,7 @@ def test_every_default_is_the_one_of_defaults():
                 assert param.default == expected[name], (command.name, name)
 
 
+@pytest.mark.slow
 def test_a_python_caller_reads_its_parameter_the_command_line_its_option(tmp_path):
     with pytest.raises(SelectionError) as caught:
         tcpe_cli.analyse(SAMPLE, cluster=["NOPE1", "NOPE2", "NOPE3"])
@@ -166,6 +167,7 @@ def test_an_error_crosses_a_process_whole(error):
     assert str(again) == str(error) and again.render("cli") == error.render("cli")
 
 
+@pytest.mark.slow
 def test_a_workers_failure_reaches_the_caller_as_its_exception(tmp_path):
     trials = tmp_path / "trials"
     trials.mkdir()

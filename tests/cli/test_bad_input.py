@@ -92,6 +92,7 @@ def test_bad_csv(tmp_path, text, words):
     assert_refused(run(path, "--out", tmp_path / "out"), 1, *words)
 
 
+@pytest.mark.slow
 def test_selection_errors_are_usage_errors(tmp_path, base):
     path = variant(tmp_path, base, "t.c3d")
     out = tmp_path / "out"

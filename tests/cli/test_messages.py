@@ -120,6 +120,7 @@ def test_run_with_a_two_number_axis_is_one_usage_line(blank_units, tmp_path):
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", ["run", "batch"])
 @pytest.mark.parametrize(
     "out,said",
@@ -177,6 +178,7 @@ def test_binary_data_named_csv_is_said_to_be_binary(tmp_path):
         read_trial(path)
 
 
+@pytest.mark.slow
 def test_compare_paper_with_reference_none_says_so_once(blank_units, tmp_path):
     base = (
         "batch",

@@ -302,6 +302,7 @@ def test_a_reading_left_unread_stops_its_child_and_leaves_no_temporary_file(
         os.kill(int(pid_file.read_text()), 0)
 
 
+@pytest.mark.slow
 def test_the_parse_timeout_of_a_reading_counts_from_its_start(scratch, tmp_path, monkeypatch):
     fake_worker(tmp_path, monkeypatch, "import time; time.sleep(60)\n")
     with C3DReading(DATA / "pc_real.c3d", parse_timeout=1.5) as reading:
