@@ -172,8 +172,9 @@ def test_a_value_error_from_dask_is_a_settings_error(monkeypatch):
         raise ValueError(f"unknown address scheme in {address!r}")
 
     monkeypatch.setattr(dask.distributed, "Client", refuse)
-    with pytest.raises(SettingsError, match="--scheduler tcp://127.0.0.1:8786: unknown address"):
+    with pytest.raises(SettingsError, match="scheduler=tcp://127.0.0.1:8786: unknown address") as e:
         run_on_dask("tcp://127.0.0.1:8786", [], None, None)
+    assert e.value.render("cli").startswith("--scheduler tcp://127.0.0.1:8786: unknown address")
 
 
 @pytest.mark.slow

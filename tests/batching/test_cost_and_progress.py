@@ -124,11 +124,11 @@ def test_a_terminal_shows_frames_done_rate_and_time_left(trial, tmp_path):
 
     from rich.console import Console
 
-    from tcpe_cli.cli import _RunProgress
+    from tcpe_cli.cli.run import RunProgress
 
     screen = io.StringIO()
     console = Console(file=screen, force_terminal=True, width=120)
-    with _RunProgress(trial, None, console=console) as progress:
+    with RunProgress(trial, None, console=console) as progress:
         process_file(trial, tmp_path, Settings(), RunOptions(), progress=progress)
     shown = screen.getvalue()
     n = len(simulate_trial(32, n_cycles=1).points)
