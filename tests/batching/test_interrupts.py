@@ -312,7 +312,7 @@ def test_run_interrupted_says_so_in_one_line(start, wide_c3d, tmp_path, signame,
         tool.wait_for(lambda: any(out.glob(".tcpe-staging.*/*")))
     tool.signal_group(signal.Signals[signame])
     code = tool.finish()
-    assert code == 128 + signal.Signals[signame]
+    assert code == 128 + signal.Signals[signame], tool.lines
     said = "tcpe: interrupted" if signame == "SIGINT" else "tcpe: terminated (SIGTERM)"
     assert tool.lines == [said]
     assert_no_process_left(tool.proc.pid)
