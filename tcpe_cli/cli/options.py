@@ -135,7 +135,7 @@ PoseMethodOpt = Annotated[
     str,
     typer.Option(
         "--pose-method",
-        help="The estimate that reconstructs landmarks and exported markers: all, combined, E, dphi, HD, RB, soft, wRB, or joint (per frame, of each joint's two segments, the pair of estimates that agrees at their shared landmark).",
+        help="The estimate that reconstructs landmarks and exported markers: all, combined, E, dphi, HD, RB, soft, wRB, combined3, or joint (per frame, of each joint's two segments, the pair of estimates that agrees at their shared landmark).",
     ),
 ]
 FallbackOpt = Annotated[

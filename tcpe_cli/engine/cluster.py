@@ -21,6 +21,7 @@ import numpy as np
 from ..system.process import available_cores
 from .extended import (
     marker_weights,
+    relative_translation_norms,
     soft_weights,
     tcpe_soft_mean,
     tcpe_weighted_rigid_fit,
@@ -34,6 +35,7 @@ from .tcpe import kinematics_cf, triangle_indices
 
 __all__ = [
     "EXTENDED",
+    "GROUP3",
     "GROUPS",
     "METHODS",
     "PER_TCPE_FIELDS",
@@ -45,14 +47,17 @@ __all__ = [
 
 #: Every estimate of the rotation, in the order of the outputs: the truth, the paper's six
 #: (sec. 2.3-2.4), then the estimates beyond the paper (:mod:`tcpe_cli.engine.extended`).
-METHODS = ("true", "all", "combined", "E", "dphi", "HD", "RB", "soft", "wRB")
-#: The estimates beyond the paper: the soft-weighted Karcher mean of the TCPEs and the rigid
-#: fit with each marker weighted by its triangles in the combined group.
-EXTENDED = ("soft", "wRB")
+METHODS = ("true", "all", "combined", "E", "dphi", "HD", "RB", "soft", "wRB", "combined3")
+#: The estimates beyond the paper: the soft-weighted Karcher mean of the TCPEs, the rigid fit
+#: with each marker weighted by its triangles in the combined group, and the average of the
+#: group filtered by three measures, the relative translation between TCPEs the third.
+EXTENDED = ("soft", "wRB", "combined3")
 #: The soft weights' least scale: a threshold of 0 keeps, softly, only the TCPEs of N = 0.
 SOFT_SCALE_MIN = 1e-12
 #: The TCPE groups whose rotations are averaged (sec. 2.3 and 3).
 GROUPS = ("all", "combined", "E", "dphi")
+#: The group beyond the paper: filtered by N_combined3 = (N_E + N_dphi + N_t) / 3.
+GROUP3 = "combined3"
 
 #: The per-TCPE arrays of a ClusterResult, (n_frames, n_tcpes) each.
 PER_TCPE_FIELDS = (
@@ -66,6 +71,9 @@ PER_TCPE_FIELDS = (
     "in_E",
     "in_dphi",
     "in_combined",
+    "dt_norm",
+    "N_t",
+    "in_combined3",
 )
 
 
@@ -136,8 +144,8 @@ class ClusterResult:
     ``angles[m]`` (n_frames,) phi(a3) for every method m of METHODS ('true' only with reference
     markers); NaN where the method has no estimate. ``E_HD`` ||E|| of the homogeneous fit;
     ``n_valid`` valid TCPEs; ``group_size[g]`` TCPEs in group g; ``E_max[g]`` and ``dphi_max[g]``
-    (deg) the largest ||E|| and ||dphi|| in group g ('all', 'combined', 'E', 'dphi');
-    ``converged`` False where a group's Karcher mean reached max_iter; ``HD_conditioning`` the
+    (deg) the largest ||E|| and ||dphi|| in group g ('all', 'combined', 'E', 'dphi',
+    'combined3'); ``converged`` False where a paper's group's Karcher mean reached max_iter; ``HD_conditioning`` the
     smallest over the largest eigenvalue of sum dX (x) dX over the markers visible in the frame
     (NaN with fewer than 4), how far from planar the homogeneous fit's reference configuration
     is (``lsq.HD_CONDITIONING_LIMIT``); ``translations[m]`` (n_frames, 3), mm, the translation t
@@ -146,7 +154,9 @@ class ClusterResult:
 
     Per frame and TCPE (n_frames, n_tcpes), None when not kept: ``valid``, ``E_norm``,
     ``phi`` (deg), ``dphi_norm`` (deg), ``N_E``, ``N_dphi``, ``N_combined``, ``in_E``,
-    ``in_dphi``, ``in_combined``.
+    ``in_dphi``, ``in_combined``; beyond the paper ``dt_norm`` (mm, the relative translation
+    between TCPEs, :func:`~tcpe_cli.engine.extended.relative_translation_norms`), ``N_t`` (its
+    eq. 17) and ``in_combined3``.
 
     Examples
     --------
@@ -192,6 +202,9 @@ class ClusterResult:
     in_E: np.ndarray | None = None
     in_dphi: np.ndarray | None = None
     in_combined: np.ndarray | None = None
+    dt_norm: np.ndarray | None = None
+    N_t: np.ndarray | None = None
+    in_combined3: np.ndarray | None = None
     counts: dict[str, int] = field(default_factory=dict)
 
     @property
@@ -450,8 +463,8 @@ def analyse_cluster(
     >>> res = analyse_cluster(soft, soft[0], xyz[0, 1] - xyz[0, 0], true_points=rod,
     ...                       true_reference=rod[0])
     >>> table = pd.DataFrame({f"phi_{m}": a for m, a in res.angles.items()})
-    >>> table.shape, res.triangles.shape  # 9 estimates; 35 TCPEs of 7 markers
-    ((1098, 9), (35, 3))
+    >>> table.shape, res.triangles.shape  # 10 estimates; 35 TCPEs of 7 markers
+    ((1098, 10), (35, 3))
     >>> error = table["phi_combined"] - table["phi_true"]
     >>> bool(np.sqrt(np.mean(error**2)) < 0.5)  # RMSE, deg
     True
@@ -481,7 +494,8 @@ def _analyse_chunk(
 ) -> ClusterResult:
     n = x.shape[0]
     # sec. 2.1: every TCPE's rotation and strain (eqs. 5-10, 14); TCPEs first, frames last
-    kin = kinematics_cf(np.ascontiguousarray(x.transpose(2, 1, 0)), X.T, triangles)
+    x_cf = np.ascontiguousarray(x.transpose(2, 1, 0))  # (3, n_markers, n_frames)
+    kin = kinematics_cf(x_cf, X.T, triangles)
     valid, E_norm, q = kin["valid"], kin["E_norm"], kin["q"]
     n_valid = valid.sum(0)
     enough = n_valid >= settings.min_group
@@ -498,26 +512,10 @@ def _analyse_chunk(
         "E": select_group(N_E, take_part, settings.threshold, settings.min_group),
         "dphi": select_group(N_dphi, take_part, settings.threshold, settings.min_group),
     }
-    # the average rotation of each group (eqs. 18-19), all four at once: every frame with an
-    # estimate is a set of each group, with all TCPEs as members, weighted 1 / (group size) or 0
-    frames = slice(None) if enough.all() else np.flatnonzero(enough)
-    members = np.stack([in_group[g][:, frames] for g in GROUPS], axis=1)  # (tcpes, groups, f)
-    weights = members * (1.0 / np.maximum(members.sum(0), 1))
-    q_members = np.where(take_part[:, frames], q[:, :, frames], 0.0)[:, :, None]
-    q_members = np.broadcast_to(q_members, (4,) + members.shape)
-    q_avg, ok = karcher_mean_cf(
-        q_members.reshape(4, len(triangles), -1),
-        weights.reshape(len(triangles), -1),
-        tol=settings.tol,
-        max_iter=settings.max_iter,
-    )
+    # the average rotation of each group (eqs. 18-19), all four at once
+    quaternions, ok = _group_means(q, take_part, in_group, GROUPS, enough, settings)
     converged = np.ones(n, dtype=bool)
-    converged[frames] = ok.reshape(len(GROUPS), -1).all(0)
-    quaternions: dict[str, np.ndarray] = {}
-    q_avg = q_avg.reshape(4, len(GROUPS), -1)
-    for k, g in enumerate(GROUPS):
-        quaternions[g] = np.full((n, 4), np.nan)
-        quaternions[g][frames] = q_avg[:, k].T
+    converged[enough] = ok
     # sec. 2.4: the least-squares fits of the whole cluster (eqs. 22-23)
     fits = cluster_fits(x, X, y, Y)
     quaternions["HD"], quaternions["RB"] = fits["HD"], fits["RB"]
@@ -545,6 +543,20 @@ def _analyse_chunk(
         x, X, marker_weights(in_group["combined"].T.astype(np.float64), triangles, len(X))
     )
     quaternions["wRB"], translations["wRB"] = weighted["q"], weighted["t"]
+    # a third measure of each TCPE, the relative translation between TCPEs (after Solav et al.
+    # 2016), normalised as eq. 17, and the group filtered by the three measures' mean, averaged
+    # as eqs. 18-19 (in a call of its own: the paper's four are computed as they always were)
+    _, dt_norm = relative_translation_norms(x_cf, X.T, triangles, kin["R"], take_part)
+    N_t = normalise(dt_norm, take_part)
+    in_group[GROUP3] = select_group(
+        (N_E + N_dphi + N_t) / 3, take_part, settings.threshold, settings.min_group
+    )
+    # (a frame whose group is the combined group's has its mean: only the others are averaged)
+    same = (in_group[GROUP3] == in_group["combined"]).all(0)
+    q3, _ = _group_means(q, take_part, in_group, (GROUP3,), enough & ~same, settings)
+    q3[GROUP3][same] = quaternions["combined"][same]
+    quaternions.update(q3)
+    translations.update(_translations(x, X, None, None, q3, in_group, triangles))
     names = list(quaternions)
     all_angles = np.degrees(angle_about_axis_quat(np.stack([quaternions[m] for m in names], 1), a3))
     angles = {m: all_angles[:, k] for k, m in enumerate(names)}
@@ -577,8 +589,43 @@ def _analyse_chunk(
         result.N_E, result.N_dphi, result.N_combined = N_E.T, N_dphi.T, N_combined.T
         result.in_E, result.in_dphi = in_group["E"].T, in_group["dphi"].T
         result.in_combined = in_group["combined"].T
+        result.dt_norm, result.N_t, result.in_combined3 = dt_norm.T, N_t.T, in_group[GROUP3].T
     result.counts = frame_counts(result)
     return result
+
+
+def _group_means(
+    q: np.ndarray,
+    take_part: np.ndarray,
+    in_group: dict[str, np.ndarray],
+    groups: tuple[str, ...],
+    enough: np.ndarray,
+    settings: EngineSettings,
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """The average rotation (eqs. 18-19) of each of the groups, at once: every frame with an
+    estimate (``enough``) is a set of each group, with all TCPEs as members, weighted
+    1 / (group size) or 0. Returns each group's (n_frames, 4) quaternions (NaN where not
+    enough) and, for the frames with an estimate, whether every group's mean converged."""
+    n_tcpes, n = take_part.shape
+    frames = slice(None) if enough.all() else np.flatnonzero(enough)
+    quaternions = {g: np.full((n, 4), np.nan) for g in groups}
+    if not enough.any():
+        return quaternions, np.ones(0, dtype=bool)
+    members = np.stack([in_group[g][:, frames] for g in groups], axis=1)  # (tcpes, groups, f)
+    weights = members * (1.0 / np.maximum(members.sum(0), 1))
+    q_members = np.where(take_part[:, frames], q[:, :, frames], 0.0)[:, :, None]
+    q_members = np.broadcast_to(q_members, (4,) + members.shape)
+    q_avg, ok = karcher_mean_cf(
+        q_members.reshape(4, n_tcpes, -1),
+        weights.reshape(n_tcpes, -1),
+        tol=settings.tol,
+        max_iter=settings.max_iter,
+    )
+    q_avg = q_avg.reshape(4, len(groups), -1)
+    for k, g in enumerate(groups):
+        quaternions[g][frames] = q_avg[:, k].T
+    converged = np.asarray(ok.reshape(len(groups), -1).all(0))
+    return quaternions, converged
 
 
 def _translations(x, X, y, Y, quaternions, in_group, triangles) -> dict[str, np.ndarray]:

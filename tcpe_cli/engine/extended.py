@@ -31,12 +31,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .groups import normalise
+from .groups import normalise, pair_sums
 from .lsq import COLLINEAR_TOL
 from .rotations import (
     _mean_log_of_relative,
     gram_eigvals_cf,
     karcher_mean_weighted,
+    matrix_from_quat,
     nearest_rotation_quat_cf,
     psd_eigvals3_cf,
     quat_canonical_cf,
@@ -49,6 +50,7 @@ __all__ = [
     "SOFT_KINDS",
     "joint_consistent_poses",
     "marker_weights",
+    "relative_translation_norms",
     "rotate",
     "soft_weights",
     "tcpe_geodesic_median",
@@ -113,6 +115,59 @@ def tcpe_quaternions(
     return kin["q"].transpose(2, 1, 0), kin["valid"].T
 
 
+def relative_translation_norms(
+    x: np.ndarray,
+    X: np.ndarray,
+    triangles: np.ndarray,
+    R: np.ndarray,
+    valid: np.ndarray,
+    *,
+    point: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """||dt||_I, the relative translation between TCPEs, in the engine's layout (component and
+    TCPEs first).
+
+    The measure of :func:`tcpe_translations` (which see) for the arrays of the engine's
+    working layout: x (3, n_markers, n_frames) and X (3, n_markers), mm, the present and
+    reference markers; triangles (n_tcpes, 3); R (3, 3, n_tcpes, n_frames) each TCPE's
+    rotation (``kinematics_cf``'s); valid (n_tcpes, n_frames). Returns ``p``
+    (3, n_tcpes, n_frames), mm, where each TCPE puts the point P (NaN where not valid), and
+    ``dt_norm`` (n_tcpes, n_frames), mm (NaN where not valid or where fewer than 2 take part).
+    The sums over pairs are eq. 16's relative rotations' (:func:`~tcpe_cli.engine.groups.pair_sums`,
+    in blocks, each distance taken once a pair).
+    """
+    valid = np.asarray(valid, dtype=bool)
+    if point is None:
+        point = X[:, np.isfinite(X).all(0)].mean(1)
+    point = np.asarray(point, dtype=np.float64)
+    # eq. 20 on each triangle: its vertices' centroids, present (3, t, f) and reference (3, t);
+    # p_I = c_I(x) + R_I (P - c_I(X))
+    c_x = (x[:, triangles[:, 0]] + x[:, triangles[:, 1]] + x[:, triangles[:, 2]]) / 3
+    arm = point[:, None] - X[:, triangles].mean(2)  # (3, t)
+    p = c_x + R[:, 0] * arm[0, :, None] + R[:, 1] * arm[1, :, None] + R[:, 2] * arm[2, :, None]
+    p = np.where(valid, p, np.nan)
+    coordinates = np.ascontiguousarray(np.where(valid, p, 0.0).transpose(0, 2, 1))  # (3, f, t)
+    ok = valid.T  # (frames, tcpes)
+    n_tri = valid.sum(0)
+
+    def distances(above: np.ndarray, g: slice, rows: slice, cols: slice) -> np.ndarray:
+        # |p_I - p_J| of the block, (frames, rows, cols), a coordinate at a time
+        dx, dy, dz = (c[g, rows, None] - c[g, None, cols] for c in coordinates)
+        dx *= dx
+        dy *= dy
+        dz *= dz
+        dx += dy
+        dx += dz
+        np.sqrt(dx, out=dx)
+        dx *= above
+        return dx
+
+    sums = pair_sums(ok, distances)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dt_norm = sums.T / (n_tri - 1)  # eq. 16's form
+    return p, np.where(valid & (n_tri >= 2), dt_norm, np.nan)
+
+
 def tcpe_translations(
     points: np.ndarray,
     reference: np.ndarray,
@@ -121,7 +176,6 @@ def tcpe_translations(
     valid: np.ndarray,
     *,
     point: np.ndarray | None = None,
-    block_elements: int = 1 << 18,
 ) -> dict[str, np.ndarray]:
     """The relative translation between TCPEs, a third measure of each TCPE beside ||E|| and
     ||dphi|| (after Solav et al. 2016).
@@ -157,7 +211,6 @@ def tcpe_translations(
         at least ``min_group`` valid TCPEs).
     point : (3,) ndarray, mm, optional. P in the reference configuration: a landmark, or
         None for the centroid of the reference's finite markers.
-    block_elements : working memory of the pairwise distances, in float64 elements about.
 
     Returns
     -------
@@ -201,36 +254,12 @@ def tcpe_translations(
     reference = np.asarray(reference, dtype=np.float64)
     q = np.asarray(q, dtype=np.float64)
     valid = np.asarray(valid, dtype=bool)
-    n_frames, n_tcpes = valid.shape
-    if point is None:
-        point = reference[np.isfinite(reference).all(-1)].mean(0)
-    point = np.asarray(point, dtype=np.float64)
-    # eq. 20 on each triangle: its vertices' centroids, present (f, t, 3) and reference (t, 3)
-    c_x = points[:, triangles].mean(2)
-    c_X = reference[triangles].mean(1)
-    q_ok = np.where(valid[..., None], q, [1.0, 0.0, 0.0, 0.0])
-    p = c_x + rotate(q_ok, point - c_X)
-    p = np.where(valid[..., None], p, np.nan)
-    # sum over J of |p_I - p_J|, frame block by frame block (the pairwise array is f x t x t)
-    p0 = np.ascontiguousarray(np.where(valid[..., None], p, 0.0).transpose(2, 0, 1))  # (3, f, t)
-    sums = np.zeros((n_frames, n_tcpes))
-    step = max(1, block_elements // max(n_tcpes * n_tcpes, 1))
-    for start in range(0, n_frames, step):
-        block = slice(start, start + step)
-        dist = np.zeros((len(sums[block]), n_tcpes, n_tcpes))
-        for c in p0[:, block]:  # the three coordinates: |p_I - p_J|^2 summed in place
-            diff = c[:, :, None] - c[:, None, :]
-            diff *= diff
-            dist += diff
-        np.sqrt(dist, out=dist)
-        dist *= valid[block, None, :]  # only the valid J
-        sums[block] = dist.sum(-1)
-    n_tri = valid.sum(-1, keepdims=True)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dt_norm = sums / (n_tri - 1)  # eq. 16's form
-    dt_norm = np.where(valid & (n_tri >= 2), dt_norm, np.nan)
-    N_t = normalise(dt_norm.T, valid.T).T  # eq. 17's form
-    return {"p": p, "dt_norm": dt_norm, "N_t": N_t}
+    R = matrix_from_quat(np.where(valid[..., None], q, np.nan)).transpose(2, 3, 1, 0)
+    p, dt_norm = relative_translation_norms(
+        points.transpose(2, 1, 0), reference.T, triangles, R, valid.T, point=point
+    )
+    N_t = normalise(dt_norm, valid.T)  # eq. 17's form
+    return {"p": p.transpose(2, 1, 0), "dt_norm": dt_norm.T, "N_t": N_t.T}
 
 
 def soft_weights(

@@ -7,9 +7,11 @@ frame. Invalid TCPEs enter no sum, no minimum or maximum and no group.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
-__all__ = ["normalise", "relative_rotation_norms", "select_group"]
+__all__ = ["normalise", "pair_sums", "relative_rotation_norms", "select_group"]
 
 
 def relative_rotation_norms(
@@ -21,13 +23,8 @@ def relative_rotation_norms(
     of valid TCPEs of the frame; the norm is NaN for invalid TCPEs and where N_tri < 2.
 
     With unit quaternions, (tr(R_I R_J^T) - 1) / 2 = 2 (q_I . q_J)^2 - 1, so eq. 15 is
-    dphi_I/J = 2 arccos|q_I . q_J|, and a frame's dot products are one small matrix product.
-    The work is done in blocks of frames and of rows I (a loop over blocks, not over frames or
-    TCPEs): each block is the dot products of rows [a, b) with the TCPEs J >= a, about
-    ``block_elements`` entries, so that it stays in cache. dphi is symmetric, so the arccos,
-    most of the work, is taken once a pair, for J > I: a pair with both TCPEs in the block is
-    mirrored into the other's row, and a pair (I, J >= b) is added to the sums of I and of J.
-    A cluster of up to 64 TCPEs is one block of rows.
+    dphi_I/J = 2 arccos|q_I . q_J|, and a frame's dot products are one small matrix product
+    (:func:`pair_sums`, in blocks; the arccos is taken once a pair).
 
     References
     ----------
@@ -48,9 +45,43 @@ def relative_rotation_norms(
     >>> print(np.round(np.degrees(dphi[:, 0]), 6))
     [15. 10. 15.]
     """
-    n_tcpes, n_frames = valid.shape
     Q = np.ascontiguousarray(np.where(valid, q, 0.0).transpose(2, 1, 0))  # (frames, tcpes, 4)
-    ok = valid.T
+
+    def half_angles(above: np.ndarray, g: slice, rows: slice, cols: slice) -> np.ndarray:
+        c = Q[g, rows] @ np.swapaxes(Q[g, cols], -1, -2)  # q_I . q_J
+        np.abs(c, out=c)
+        np.minimum(c, 1.0, out=c)
+        return np.arccos(c, out=np.zeros_like(c), where=above)  # dphi / 2 (eq. 15)
+
+    sums = pair_sums(valid.T, half_angles, block_elements=block_elements)
+    n_tri = valid.sum(0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        norms = 2 * sums.T / (n_tri - 1)  # eq. 16
+    return np.where(valid & (n_tri >= 2), norms, np.nan)
+
+
+def pair_sums(
+    ok: np.ndarray,
+    pair: Callable[[np.ndarray, slice, slice, slice], np.ndarray],
+    *,
+    block_elements: int = 1 << 16,
+) -> np.ndarray:
+    """sum over the valid J of a pair measure m(I, J) for every valid TCPE I: (n_frames, n_tcpes).
+
+    The kernel of eq. 16's sums over pairs (and of the relative translations beyond the paper,
+    :func:`tcpe_cli.engine.extended.relative_translation_norms`); ok (n_frames, n_tcpes) bool,
+    the TCPEs that take part. ``pair(above, frames, rows, cols)`` gives m(I, J) for a block of
+    frames, I in rows and J in cols (slices of the TCPE axis), (frames, rows, cols), 0 where
+    ``above`` is False: it is asked only for J > I (the measure is symmetric, and 0 for I = J).
+
+    The work is done in blocks of frames and of rows I (a loop over blocks, not over frames or
+    TCPEs): each block is the pairs of rows [a, b) with the TCPEs J >= a, about
+    ``block_elements`` entries, so that it stays in cache. The measure, most of the work, is
+    taken once a pair, for J > I: a pair with both TCPEs in the block is mirrored into the
+    other's row, and a pair (I, J >= b) is added to the sums of I and of J. A cluster of up to
+    64 TCPEs is one block of rows.
+    """
+    n_frames, n_tcpes = ok.shape
     partial = not ok.all()
     sums = np.zeros((n_frames, n_tcpes))
     rows = min(n_tcpes, 64)
@@ -59,23 +90,17 @@ def relative_rotation_norms(
         g = slice(f, f + frames)
         for a in range(0, n_tcpes, rows):
             b = min(a + rows, n_tcpes)
-            c = Q[g, a:b] @ np.swapaxes(Q[g, a:], -1, -2)  # q_I . q_J, I in [a, b), J >= a
-            np.abs(c, out=c)
-            np.minimum(c, 1.0, out=c)
-            # dphi / 2 (eq. 15) of the pairs J > I; 0 on the diagonal (dphi_I/I = 0 exactly)
-            # and, until mirrored, below it
+            # the pairs J > I of I in [a, b), J >= a; 0 on the diagonal and, until mirrored,
+            # below it
             above = np.triu(np.ones((b - a, n_tcpes - a), dtype=bool), 1)
-            half = np.arccos(c, out=np.zeros_like(c), where=above)
+            half = pair(above, g, slice(a, b), slice(a, None))
             square = half[:, :, : b - a]
-            square += np.swapaxes(square, -1, -2)  # dphi_J/I = dphi_I/J
+            square += np.swapaxes(square, -1, -2)  # symmetric: J/I = I/J
             if partial:
                 half *= ok[g, a:b, None] & ok[g, None, a:]
             sums[g, a:b] += half.sum(-1)
             sums[g, b:] += half[:, :, b - a :].sum(-2)
-    n_tri = valid.sum(0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        norms = 2 * sums.T / (n_tri - 1)  # eq. 16
-    return np.where(valid & (n_tri >= 2), norms, np.nan)
+    return sums
 
 
 def normalise(values: np.ndarray, valid: np.ndarray) -> np.ndarray:

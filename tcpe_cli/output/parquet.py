@@ -155,7 +155,7 @@ def frame_table(
     cols["dphi_max_all"] = r.dphi_max["all"]
     cols["dphi_max_combined"] = r.dphi_max["combined"]
     cols["n_tcpe"] = r.n_valid.astype(np.int32)
-    for g in ("E", "dphi", "combined"):
+    for g in ("E", "dphi", "combined", "combined3"):
         cols[f"n_{g}"] = r.group_size[g].astype(np.int32)
     cols["deformable"] = tr.deformable
     table = pa.table({name: _arrow(values) for name, values in cols.items()})
@@ -365,6 +365,9 @@ class TriangleTableWriter:
         ("in_E", pa.bool_()),
         ("in_dphi", pa.bool_()),
         ("in_combined", pa.bool_()),
+        ("dt_norm", pa.float64()),
+        ("N_t", pa.float64()),
+        ("in_combined3", pa.bool_()),
     ]
 
     def __init__(

@@ -38,7 +38,7 @@ __all__ = [
 ]
 
 #: The rows of Table 1, in the paper's order.
-TABLE_METHODS = ("all", "combined", "E", "dphi", "HD", "RB", "soft", "wRB")
+TABLE_METHODS = ("all", "combined", "E", "dphi", "HD", "RB", "soft", "wRB", "combined3")
 
 #: Solav, Rubin & Wolf (2014), Table 1: 25 pendulum cycles of five trials (degrees).
 PAPER_TABLE1 = {

@@ -68,7 +68,17 @@ def test_report_equals_the_json_report(result, cli_out):
     )
     assert "<table>" in result.report._repr_html_()
     table = result.report.to_frame()
-    assert list(table.index) == ["all", "combined", "E", "dphi", "HD", "RB", "soft", "wRB"]
+    assert list(table.index) == [
+        "all",
+        "combined",
+        "E",
+        "dphi",
+        "HD",
+        "RB",
+        "soft",
+        "wRB",
+        "combined3",
+    ]
     assert table.loc["combined", "rmse"] == pytest.approx(expected["methods"]["combined"]["rmse"])
     assert result.report.kind is result.report.report.kind  # the Report's attributes read through
 

@@ -77,7 +77,17 @@ def test_the_pooled_report_is_the_pooled_json(api, cli_out):
     assert "<table>" in result.report._repr_html_()
     assert "<table>" in result._repr_html_()
     table = result.report.to_frame()
-    assert list(table.index) == ["all", "combined", "E", "dphi", "HD", "RB", "soft", "wRB"]
+    assert list(table.index) == [
+        "all",
+        "combined",
+        "E",
+        "dphi",
+        "HD",
+        "RB",
+        "soft",
+        "wRB",
+        "combined3",
+    ]
     assert table.loc["combined", "rmse"] == pytest.approx(pooled["methods"]["combined"]["rmse"])
     assert pooled["settings"]["reference_given"] is False  # the default, as the command's
 

@@ -47,7 +47,17 @@ def test_run_writes_every_output_and_prints_table1(trials, tmp_path):
         "methods",
         "deformation",
     }
-    assert set(report["methods"]) == {"all", "combined", "E", "dphi", "HD", "RB", "soft", "wRB"}
+    assert set(report["methods"]) == {
+        "all",
+        "combined",
+        "E",
+        "dphi",
+        "HD",
+        "RB",
+        "soft",
+        "wRB",
+        "combined3",
+    }
     assert set(report["methods"]["combined"]) == {
         "error_min",
         "error_max",

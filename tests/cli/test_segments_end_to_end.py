@@ -428,7 +428,7 @@ def test_static_of_the_trials_own_frame_is_its_ref_frame(one_segment):
     assert list(by_static.columns) == list(by_frame.columns)
     np.testing.assert_array_equal(by_static["frame"], by_frame["frame"])
     compared = [c for c in by_frame.columns if c.startswith(("phi_", "q_", "t_"))]
-    assert len(compared) == 9 * 8  # 9 estimates: phi, q (4) and t (3) of each
+    assert len(compared) == 10 * 8  # 10 estimates: phi, q (4) and t (3) of each
     for c in compared:
         np.testing.assert_allclose(by_static[c], by_frame[c], atol=1e-12, rtol=0, err_msg=c)
     # not vacuous: the estimates exist, and frame k is the reference (identity, no translation)

@@ -26,6 +26,7 @@ from tcpe_cli.engine.extended import (
     tcpe_weighted_rigid_fit,
     weighted_translation,
 )
+from tcpe_cli.engine.groups import select_group
 from tcpe_cli.engine.poses import group_vertices
 from tcpe_cli.engine.rotations import karcher_mean_quat, karcher_mean_weighted, quat_exp
 
@@ -93,6 +94,11 @@ def all_estimates(points: np.ndarray, X: np.ndarray) -> dict[str, dict[str, np.n
         points, X, q_med, marker_weights(taking_part, res.triangles, n_markers)
     )
     out["median"] = {"q": q_med, "t": t_med}
+    group3 = select_group(((res.N_E + res.N_dphi + N_t) / 3).T, taking_part.T, 0.1, 3).T
+    q3, converged = karcher_mean_quat(q, group3)
+    assert converged.all()
+    used = group_vertices(group3.T, res.triangles, n_markers)
+    out["combined3"] = {"q": q3, "t": weighted_translation(points, X, q3, used.astype(float))}
     for name, w in {"wRB": res.in_combined, "wRB_soft": weights["soft"]}.items():
         fit = tcpe_weighted_rigid_fit(points, X, marker_weights(w, res.triangles, n_markers))
         assert fit["valid"].all()
@@ -325,13 +331,29 @@ def test_batched_equals_frame_by_frame():
             np.testing.assert_allclose(value, batched[name][one], rtol=0, atol=1e-12, err_msg=name)
 
 
-def test_blocks_do_not_change_the_translation_measure_nor_the_joint_choice():
+def test_translation_measure_is_the_mean_distance_to_every_other_tcpe():
+    """||dt||_I = sum_J |p_I - p_J| / (N_tri - 1) over the valid TCPEs, pair by pair, with
+    markers missing, and on 9 markers (84 TCPEs: more than one block of 64 rows)."""
+    rng = np.random.default_rng(29)
+    for X in (deforming_cluster(n_frames=1)[1], random_cluster(rng, 9)):
+        R, T = bone_motion(12)
+        points = rigid_points(X, R, T) + rng.normal(scale=2.0, size=(12, len(X), 3))
+        points[2:4, 1] = np.nan
+        triangles = analyse_cluster(points[:1], X, AXIS).triangles
+        q, valid = tcpe_quaternions(points, X, triangles)
+        out = tcpe_translations(points, X, triangles, q, valid)
+        for f in range(len(points)):
+            ok = valid[f]
+            p = out["p"][f, ok]
+            pairwise = np.linalg.norm(p[:, None] - p[None], axis=-1).sum(1) / (ok.sum() - 1)
+            np.testing.assert_allclose(out["dt_norm"][f, ok], pairwise, rtol=1e-9, atol=1e-9)
+            assert np.isnan(out["dt_norm"][f, ~ok]).all() and np.isnan(out["p"][f, ~ok]).all()
+
+
+def test_blocks_do_not_change_the_joint_choice():
     points, X, _, _ = deforming_cluster(n_frames=30)
     res = analyse_cluster(points, X, AXIS)
-    q, valid = tcpe_quaternions(points, X, res.triangles)
-    whole = tcpe_translations(points, X, res.triangles, q, valid)["dt_norm"]
-    small = tcpe_translations(points, X, res.triangles, q, valid, block_elements=1)["dt_norm"]
-    assert np.array_equal(whole, small)
+    q, _ = tcpe_quaternions(points, X, res.triangles)
     cand_q, cand_t = q[:, :6], rng_translations(points, X, res.triangles[:6], q[:, :6])
     args = (cand_q, cand_t, [0.0, 0, -200], cand_q[:, ::-1], cand_t[:, ::-1], [0.0, 0, -200])
     a = joint_consistent_poses(*args)
@@ -470,12 +492,33 @@ def test_frames_without_weight_or_markers_have_no_estimate():
     assert np.allclose(q_med[0], [1, 0, 0, 0]) and np.isnan(q_med[1]).all()
 
 
+def test_the_engines_combined3_is_the_translation_measure_and_the_papers_filter_and_mean():
+    points, X, _, _ = deforming_cluster(n_frames=40)
+    points[5:9, 2] = np.nan
+    result = analyse_cluster(points, X, AXIS)
+    q, _ = tcpe_quaternions(points, X, result.triangles)
+    measure = tcpe_translations(points, X, result.triangles, q, np.isfinite(result.N_E))
+    np.testing.assert_allclose(result.dt_norm, measure["dt_norm"], rtol=0, atol=1e-9)
+    moving = np.nanmax(measure["dt_norm"], axis=1) > 1e-6  # eq. 17 of rounding elsewhere
+    assert moving.sum() > 30
+    np.testing.assert_allclose(result.N_t[moving], measure["N_t"][moving], rtol=0, atol=1e-9)
+    ours = all_estimates(points, X)["combined3"]
+    group3 = select_group(
+        ((result.N_E + result.N_dphi + result.N_t) / 3).T, np.isfinite(result.N_E).T, 0.1, 3
+    ).T
+    np.testing.assert_array_equal(result.in_combined3, group3)
+    assert angle_error_deg(result.quaternions["combined3"], ours["q"]).max() < 1e-9
+    np.testing.assert_allclose(result.translations["combined3"], ours["t"], rtol=0, atol=1e-9)
+    assert result.group_size["combined3"].tolist() == group3.sum(1).tolist()
+
+
 def test_the_engine_gives_the_new_estimates_beside_the_papers():
-    """analyse_cluster's 'soft' and 'wRB' are these functions' estimates, exact on a rigid
-    cluster, below RB where one marker deforms, and the paper's six are what they were."""
+    """analyse_cluster's 'soft', 'wRB' and 'combined3' are these functions' estimates, exact on
+    a rigid cluster, below RB where one marker deforms, and the paper's six are what they
+    were."""
     from tcpe_cli.engine import EXTENDED, METHODS
 
-    assert METHODS[-2:] == EXTENDED == ("soft", "wRB")
+    assert METHODS[-3:] == EXTENDED == ("soft", "wRB", "combined3")
     points, X, R, _ = deforming_cluster()
     q_true = scalar_first(R)
     result = analyse_cluster(points, X, [0.0, 0.0, 1.0])

@@ -155,7 +155,7 @@ def test_exact_rigid_motion_recovers_poses_landmarks_markers_and_joint_angles(tw
     )
     shank = analyse_cluster(x_s, ref_s[:5], [0, 0, 1])
     t_thigh, t_shank = thigh.translations, shank.translations
-    assert list(t_thigh) == ["true", *TCPE_METHODS, "HD", "RB", "soft", "wRB"]
+    assert list(t_thigh) == ["true", *TCPE_METHODS, "HD", "RB", "soft", "wRB", "combined3"]
     t_p_shifted = s["t_p"] - np.einsum("fij,j->fi", s["R_p"], np.full(3, offset))
     for m, q in thigh.quaternions.items():
         np.testing.assert_allclose(matrix_from_quat(q), s["R_p"], atol=1e-9, err_msg=m)

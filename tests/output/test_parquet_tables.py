@@ -30,6 +30,7 @@ FRAME_COLUMNS = (
         "n_E",
         "n_dphi",
         "n_combined",
+        "n_combined3",
         "deformable",
     ]
 )
@@ -81,6 +82,9 @@ def test_triangle_table_streams_one_row_per_frame_and_tcpe(tmp_path):
         "in_E",
         "in_dphi",
         "in_combined",
+        "dt_norm",
+        "N_t",
+        "in_combined3",
     ]
     assert len(df) == 300 * 20
     assert df["frame"].iloc[0] == 10 and df["tcpe"].iloc[21] == "T1"

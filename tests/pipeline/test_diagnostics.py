@@ -72,7 +72,7 @@ def test_three_marker_cluster_gets_table1_with_hd_not_available():
     assert report.frames_compared == 84 == tr.result.n_frames - tr.result.counts["no_true"]
     for m in TABLE_METHODS:
         assert np.isfinite(report.methods[m]["rmse"]) == (m != "HD"), m
-    assert report.available == ("all", "combined", "E", "dphi", "RB", "soft", "wRB")
+    assert report.available == ("all", "combined", "E", "dphi", "RB", "soft", "wRB", "combined3")
     assert "no frame can be called deformable" in report.deformable_unreliable
     table = table_markdown(report)
     assert "| HD | n/a | n/a | n/a |" in table
