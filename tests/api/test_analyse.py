@@ -19,6 +19,7 @@ from tcpe_cli.api import TcpeWarning
 from tcpe_cli.errors import SelectionError
 from tcpe_cli.io import read_trial
 from tcpe_cli.output.parquet import METADATA_KEY, TriangleTableWriter
+from tcpe_cli.pipeline.table1 import TABLE_METHODS
 
 SAMPLE = SAMPLE_TRIAL
 
@@ -68,17 +69,7 @@ def test_report_equals_the_json_report(result, cli_out):
     )
     assert "<table>" in result.report._repr_html_()
     table = result.report.to_frame()
-    assert list(table.index) == [
-        "all",
-        "combined",
-        "E",
-        "dphi",
-        "HD",
-        "RB",
-        "soft",
-        "wRB",
-        "combined3",
-    ]
+    assert list(table.index) == list(TABLE_METHODS)  # the paper's six, then those beyond
     assert table.loc["combined", "rmse"] == pytest.approx(expected["methods"]["combined"]["rmse"])
     assert result.report.kind is result.report.report.kind  # the Report's attributes read through
 

@@ -16,7 +16,7 @@ import tcpe_cli
 from tcpe_cli.api import FailedTrial, TcpeWarning, TrialSummary
 from tcpe_cli.errors import InputFileError, SelectionError
 from tcpe_cli.output.parquet import METADATA_KEY
-from tcpe_cli.pipeline.table1 import PAPER_TABLE1
+from tcpe_cli.pipeline.table1 import PAPER_TABLE1, TABLE_METHODS
 
 STEMS = [f"pendulum_trial{k}" for k in range(1, 6)]
 
@@ -77,17 +77,7 @@ def test_the_pooled_report_is_the_pooled_json(api, cli_out):
     assert "<table>" in result.report._repr_html_()
     assert "<table>" in result._repr_html_()
     table = result.report.to_frame()
-    assert list(table.index) == [
-        "all",
-        "combined",
-        "E",
-        "dphi",
-        "HD",
-        "RB",
-        "soft",
-        "wRB",
-        "combined3",
-    ]
+    assert list(table.index) == list(TABLE_METHODS)  # the paper's six, then those beyond
     assert table.loc["combined", "rmse"] == pytest.approx(pooled["methods"]["combined"]["rmse"])
     assert pooled["settings"]["reference_given"] is False  # the default, as the command's
 

@@ -9,6 +9,7 @@ import pytest
 from _shared import TCPE, invoke
 
 from tcpe_cli.io import read_trial, write_c3d, write_vicon_csv
+from tcpe_cli.pipeline.table1 import TABLE_METHODS
 from tcpe_cli.simulate import simulate_trial
 
 
@@ -47,17 +48,7 @@ def test_run_writes_every_output_and_prints_table1(trials, tmp_path):
         "methods",
         "deformation",
     }
-    assert set(report["methods"]) == {
-        "all",
-        "combined",
-        "E",
-        "dphi",
-        "HD",
-        "RB",
-        "soft",
-        "wRB",
-        "combined3",
-    }
+    assert list(report["methods"]) == list(TABLE_METHODS)
     assert set(report["methods"]["combined"]) == {
         "error_min",
         "error_max",

@@ -73,6 +73,8 @@ def test_three_marker_cluster_gets_table1_with_hd_not_available():
     for m in TABLE_METHODS:
         assert np.isfinite(report.methods[m]["rmse"]) == (m != "HD"), m
     assert report.available == ("all", "combined", "E", "dphi", "RB", "soft", "wRB", "combined3")
+    # Table 1's rows: the paper's six in its order, then the estimates beyond it
+    assert TABLE_METHODS == ("all", "combined", "E", "dphi", "HD", "RB", "soft", "wRB", "combined3")
     assert "no frame can be called deformable" in report.deformable_unreliable
     table = table_markdown(report)
     assert "| HD | n/a | n/a | n/a |" in table
