@@ -622,7 +622,7 @@ from tcpe_cli.trial import Trial
 path, out, plots = sys.argv[1], sys.argv[2], sys.argv[3] == "1"
 if not plots:  # the first child writes the trial, tiled as in test_long_trial.py
     base = simulate_trial(5, n_cycles=2)
-    points = np.tile(base.points, (-(-30_000 // base.n_frames), 1, 1))[:30_000]
+    points = np.tile(base.points, (-(-20_000 // base.n_frames), 1, 1))[:20_000]
     write_vicon_csv(Trial(base.labels, points, 120.0), path, subject="Pendulum")
     del base, points
 process_file(path, out, Settings(), RunOptions(plots=plots, threads=1))
@@ -633,8 +633,9 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 @pytest.mark.slow
 @pytest.mark.skipif(sys.platform != "linux", reason="ru_maxrss is in kB on Linux")
 def test_plots_cost_little_memory_on_a_long_trial(tmp_path):
-    """30,000 frames of 7 markers (35 TCPEs): the figures add matplotlib and bounded drawing,
-    not the per-TCPE arrays of the trial (which took 350 MB more with plots than without)."""
+    """20,000 frames of 7 markers (35 TCPEs): the figures add matplotlib and bounded drawing,
+    not the per-TCPE arrays of the trial (which took 350 MB more with plots than without on
+    30,000 frames, about 12 KB a frame: 230 MB here, against the 150 MB allowed)."""
     peaks = {}
     for plots in ("0", "1"):
         proc = _python(_MEMORY, str(tmp_path / "long.csv"), str(tmp_path / plots), plots)
