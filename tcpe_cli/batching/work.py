@@ -39,7 +39,7 @@ from ..trial import Trial
 
 if TYPE_CHECKING:
     from ..output.figure_data import FigureData
-from ..pipeline.products import TrialPlan, TrialProducts, plan_trial, trial_metadata
+from ..pipeline.products import TrialPlan, TrialProducts, plan_trial, pose_metadata
 
 __all__ = [
     "EXPORTS",
@@ -318,27 +318,12 @@ def process_file(
         source_sha256=source_sha256,
         source_name=source_name,
     )
-    # what a run that makes poses records about them, with these settings: an earlier run's
-    # exports are checked against it when this run makes none
-    recorded = {
-        poses: trial_metadata(
-            plan.analyses,
-            static=static,
-            poses=poses,
-            source_sha256=source_sha256,
-            source_name=source_name,
-        )
-        for poses in (True, False)
-    }
-    pose_record = {k: v for k, v in recorded[True].items() if k not in recorded[False]}
     done = None
     try:
         with output_set(out) as outputs:
             staged, final = _paths(plan.analyses, plan.stem, outputs.stage, out)
             products, summaries = _run_streaming(plan, staged, options, progress)
-            done = write_products(
-                outputs, staged, final, products, summaries, options, pose_record=pose_record
-            )
+            done = write_products(outputs, staged, final, products, summaries, options)
     except (KeyboardInterrupt, SystemExit) as interrupt:
         # a signal held back while the set moved into place arrives once it is there: the
         # trial is complete, and its caller (a batch worker) can still report it
@@ -508,8 +493,6 @@ def write_products(
     products: TrialProducts,
     summaries: list[FigureData | None],
     options: RunOptions,
-    *,
-    pose_record: dict | None = None,
 ) -> TrialOutputs:
     """Write every output of a trial's products into ``outputs`` (the per-TCPE table is
     already staged where asked for), then commit the set; the trial's errors, report and files.
@@ -517,10 +500,9 @@ def write_products(
     Earlier outputs of the trial that this set does not write stay where the table they were
     written with records the same input and settings as this run's; else they are removed, and
     the report says why (:func:`earlier_outputs_changed`). A table records itself; the exports,
-    the markers table they were made with; the figures and HTML page, the results table.
-    ``pose_record``: what a run that makes poses records about them with these settings (the
-    metadata's pose keys), to check an earlier run's poses when this one makes none; None
-    where not known (such an earlier run's pose outputs are then removed).
+    the markers table they were made with; the figures and HTML page, the results table. An
+    earlier run's poses are checked against what a run that makes poses records with these
+    settings (:func:`~tcpe_cli.pipeline.products.pose_metadata`), also when this one makes none.
     """
     stem = products.errors.trial
     planned = _write_products(products, staged, final, options)
@@ -536,6 +518,7 @@ def write_products(
         "frames": _recorded(staged.frames),
         "tables": json.loads(json.dumps(products.metadata)),
     }
+    pose_record = pose_metadata(products.results[0].settings)
     stale = []
     for table, files in by_table.items():
         now = recorded_now["frames" if table == final.frames else "tables"]

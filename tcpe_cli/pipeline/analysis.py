@@ -27,7 +27,7 @@ from .diagnostics import (
 from .naming import tcpe_names
 from .notes import Note
 from .selection import Selection, select
-from .settings import DEFAULT_REFERENCE, PAPER_REFERENCE, Segment, Settings
+from .settings import DEFAULT_REFERENCE, Segment, Settings
 from .static import STATIC_STILL_DEG, STATIC_STILL_MM, static_stillness
 
 __all__ = ["Analysis", "TrialResult", "analyse_trial", "prepare", "prepare_segments"]
@@ -260,7 +260,7 @@ def prepare(
     rigidity = reference_rigidity(trial, selection.reference) if selection.reference else None
     # a segment's own truth markers are always named by the user; the one segment's may be
     # the pendulum's default, which must prove rigid
-    default = settings.reference is PAPER_REFERENCE and not settings.segments
+    default = not settings.reference_given and not settings.segments
     if rigidity is not None and not rigidity.rigid:
         if default:
             names = ", ".join(trial.labels[i] for i in selection.reference)

@@ -22,6 +22,7 @@ __all__ = [
     "TrialPlan",
     "TrialProducts",
     "plan_trial",
+    "pose_metadata",
     "poses_asked",
     "trial_metadata",
     "trial_products",
@@ -58,19 +59,26 @@ def trial_metadata(
             "frames": settings.static_frames_text,
         }
     if poses:
-        from .bodies import fallback_chain
-
-        metadata["pose_method"] = settings.pose_method
-        # what the pose is taken from besides the pose method (joint: its candidates, then
-        # the combined chain)
-        chain = fallback_chain(settings.pose_method, settings.pose_fallback)
-        metadata["pose_fallback"] = [m for m in chain if m != settings.pose_method]
+        metadata.update(pose_metadata(settings))
     if settings.joints:
         metadata["joints"] = {
             j.name: {"proximal": j.proximal, "distal": j.distal, "sequence": j.sequence}
             for j in settings.joints
         }
     return metadata
+
+
+def pose_metadata(settings: Settings) -> dict:
+    """What a run that makes poses records about them: ``pose_method``, and ``pose_fallback``,
+    what the pose is taken from besides the pose method (joint: its candidates, then the
+    combined chain)."""
+    from .bodies import fallback_chain
+
+    chain = fallback_chain(settings.pose_method, settings.pose_fallback)
+    return {
+        "pose_method": settings.pose_method,
+        "pose_fallback": [m for m in chain if m != settings.pose_method],
+    }
 
 
 def poses_asked(settings: Settings, *, static: bool, export: bool) -> bool:

@@ -15,7 +15,8 @@ puts a landmark is compared with where the bone has it.
 from __future__ import annotations
 
 from ..io.sta import StaTrial
-from .settings import Markers, Segment, Settings
+from . import defaults
+from .settings import JOINT_POSE, Markers, Segment, Settings
 
 __all__ = ["MAX_STA_MARKERS", "sta_settings"]
 
@@ -108,7 +109,14 @@ def sta_settings(settings: Settings, sta: StaTrial) -> tuple[Settings, list[str]
             f"the frames and sides of {', '.join(unused)} are not used: {sta.key} has no such "
             "analysed segment"
         )
-    return settings.with_segments(segments, joints=joints, frames=frames, sides=sides), notes
+    changes: dict = {"joints": joints, "frames": frames, "sides": sides}
+    if settings.pose_method == JOINT_POSE and not joints:  # nothing to choose the poses by
+        changes["pose_method"] = defaults.POSE_METHOD
+        notes.append(
+            f"the joint-consistent pose needs a joint: {sta.key} keeps none, so its poses are "
+            f"the {defaults.POSE_METHOD} estimate's"
+        )
+    return settings.with_segments(segments, **changes), notes
 
 
 def _markers(labels) -> Markers | None:

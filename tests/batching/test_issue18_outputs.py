@@ -178,6 +178,26 @@ def test_a_rerun_without_export_keeps_the_exports_until_the_poses_change(trial, 
     assert names(out) == TABLES
 
 
+def test_result_save_keeps_and_removes_the_exports_as_tcpe_run_does(trial, tmp_path):
+    """Result.save, the Python door, decides about an earlier run's exports as tcpe run does:
+    kept through a save without them of the same settings, removed with another pose method."""
+    import tcpe_cli
+
+    out = tmp_path / "out"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        tcpe_cli.analyse(trial, export=["trc"]).save(out, plots=False)
+        exports = ["swing.tcpe-markers.parquet", "swing.tcpe.trc"]
+        before = {name: (out / name).read_bytes() for name in exports}
+        tcpe_cli.analyse(trial).save(out, plots=False)
+        assert names(out) == sorted(TABLES + exports)
+        assert {name: (out / name).read_bytes() for name in exports} == before
+        tcpe_cli.analyse(trial, pose_method="RB").save(out, plots=False)
+    assert names(out) == TABLES
+    report = (out / "swing.tcpe-report.md").read_text()
+    assert 'pose_method "combined" -> "RB"' in report
+
+
 @pytest.mark.slow
 def test_a_changed_trial_file_removes_them_saying_the_file_changed(trial, tmp_path):
     out = tmp_path / "out"

@@ -236,3 +236,20 @@ def test_a_batch_of_left_and_right_legs_takes_each_knee_where_its_segments_are(l
     assert "joint R_knee (R_thigh:R_shank) is left out: subj02.trial01 has no" in result.output
     left = pq.read_table(out / "legs.subj02.trial01.tcpe-joints.parquet").to_pandas()
     assert set(left["joint"]) == {"L_knee"} and left["flexion"].max() > 59
+
+
+def test_a_trial_without_the_joint_poses_by_the_default_when_the_joint_pose_is_asked(
+    legs, tmp_path
+):
+    """--pose-method joint with a right knee: the left leg's trial keeps no joint, so it has
+    nothing to choose its poses by; it takes the default estimate's poses with a note, and
+    the batch does not fail it."""
+    out = tmp_path / "out"
+    knee = ("--joint", "R_knee=R_thigh:R_shank", "--pose-method", "joint")
+    result = invoke("batch", legs, *knee, "--rate", 100, "--out", out, "--jobs", 1)
+    assert result.exit_code == 0, result.output
+    assert "subj02.trial01 keeps none, so its poses are the combined estimate's" in result.output
+    left = json.loads((out / "legs.subj02.trial01.tcpe-report.json").read_text())
+    right = json.loads((out / "legs.subj01.trial01.tcpe-report.json").read_text())
+    assert {s["poses"]["pose_method"] for s in left["segments"].values()} == {"combined"}
+    assert {s["poses"]["pose_method"] for s in right["segments"].values()} == {"joint"}

@@ -3,6 +3,7 @@ ill-conditioned homogeneous fit, a reference that is not rigid, and the messages
 selections and tables (issue 11, 'Reports that say what they can and cannot know')."""
 
 import json
+import pickle
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -239,6 +240,16 @@ def test_default_reference_that_is_not_rigid_is_refused():
     result = runner.invoke(app, ["run", str(PC_REAL), "--cluster", "RTH1,RTH2,RTH3,RSK2"])
     assert result.exit_code == 2 and result.output.count("\n") == 1, result.output
     assert "is not rigid in this trial" in result.output
+
+
+def test_the_default_reference_is_refused_in_a_batch_worker_too():
+    """A batch worker's settings are unpickled (the default reference is then an equal copy,
+    not the very object): the default is still known as the default, and refused."""
+    trial = read_trial(PC_REAL)
+    settings = pickle.loads(pickle.dumps(Settings(cluster="RTH1,RTH2,RTH3,RSK2")))
+    assert not settings.reference_given
+    with pytest.raises(SelectionError, match="default rigid reference, markers1-4"):
+        prepare(trial, settings)
 
 
 def test_a_named_reference_that_is_not_rigid_is_warned_about():

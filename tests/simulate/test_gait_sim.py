@@ -19,6 +19,7 @@ from tcpe_cli.simulate_gait import (
     LANDMARKS,
     SEGMENTS,
     ArtefactModel,
+    artefact_in_bone_frame,
     artefact_magnitudes,
     gait_angles,
     simulate_gait_set,
@@ -168,6 +169,34 @@ def test_artefact_magnitudes_within_the_cited_ranges():
     assert m["R_thigh"]["proximal_rms_mm"] > m["R_thigh"]["distal_rms_mm"]
     for segment in SEGMENTS:
         assert m[segment]["low_share"] > 0.9  # low-pass: the movement's own frequencies
+
+
+def test_the_artefact_is_linear_in_the_hip_and_knee_angles():
+    """As Bonci et al. (2014) and Andersen et al. (2012) model it: each skin marker's
+    displacement over the bone (in the bone's frame) is, but for the heel-strike wobble and
+    the noise, a linear function of hip flexion, hip adduction and knee flexion; no one angle
+    alone explains it."""
+    gait = simulate_gait_set(n_subjects=1, n_trials=1)
+    static, walk = gait.trials[gait.subjects[0].name][:2]
+    joints = ("hip_flexion", "hip_adduction", "knee_flexion")
+    for prefix in ("THIGH", "SHANK"):
+        labels = walk.trial.labels
+        markers = [x for x in labels if x.startswith(prefix) and "_PIN" not in x]
+        pins = [x for x in labels if x.startswith(prefix + "_PIN")]
+        d = artefact_in_bone_frame(walk.trial, static.trial, markers, pins)
+        d = d.reshape(len(d), -1)
+
+        unexplained = 1 - explained(d, walk.angles, joints)
+        assert unexplained < 0.02, prefix
+        for name in joints:  # each single angle leaves at least five times as much
+            assert 1 - explained(d, walk.angles, (name,)) > 5 * unexplained, (prefix, name)
+
+
+def explained(d: np.ndarray, angles: dict, names) -> float:
+    """R^2 of the least-squares fit of d (n_frames, k) by a constant and the named angles."""
+    A = np.column_stack([np.ones(len(d))] + [angles[k] for k in names])
+    residual = d - A @ np.linalg.lstsq(A, d, rcond=None)[0]
+    return 1 - (residual**2).sum() / ((d - d.mean(0)) ** 2).sum()
 
 
 def test_the_artefact_scales_and_vanishes():
