@@ -5,7 +5,7 @@ Run with ``make bench``. The engine works in chunks and the per-TCPE table is st
 Parquet, so only the per-frame results grow with the trial: the one-hour trial (432,000 frames,
 15 million TCPE rows) must stay under 1 GB. Each step runs in a child process of its own: a
 child's peak (ru_maxrss) starts from its parent's size when it forks, so this process stays
-small. The test suite runs a 10-minute trial (tests/batching/test_one_hour_trial.py); the
+small. The test suite runs a 5-minute trial (tests/batching/test_one_hour_trial.py); the
 hour is here, where its 30-odd seconds do not weigh on ``make test``.
 """
 

@@ -36,9 +36,8 @@ do not stop the run. The run's wall-clock time and the machine are printed last.
 writes every number: each trial's per-segment errors, the pooled rows, the counts, the
 failures, the time and the machine.
 
-The analysis is the package's own: :func:`tcpe_cli.analyse` with ``trial=`` and ``rate=``
-where this tcpe_cli's API takes them, else :func:`tcpe_cli.batching.work.process_file` with
-``sta_trial=`` into a temporary folder (what ``tcpe run`` calls), its report JSON read back.
+The analysis is the package's own: :func:`tcpe_cli.analyse` with ``trial=`` and ``rate=``,
+the report ``tcpe run`` writes, in memory.
 
 References
 ----------
@@ -53,12 +52,10 @@ References
 from __future__ import annotations
 
 import argparse
-import inspect
 import json
 import math
 import multiprocessing
 import sys
-import tempfile
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
@@ -116,42 +113,17 @@ def find_files(folder: Path) -> list[Path]:
     return sorted(p for p in folder.rglob("*") if p.is_file() and p.suffix.lower() in STA_SUFFIXES)
 
 
-def _api_takes_trials() -> bool:
-    """Whether this tcpe_cli's :func:`tcpe_cli.analyse` takes an STA file's ``trial=`` and
-    ``rate=``."""
-    import tcpe_cli
-
-    parameters = inspect.signature(tcpe_cli.analyse).parameters
-    return "trial" in parameters and "rate" in parameters
-
-
 def trial_report(
     path: Path, key: str, rate: float | None, min_group: int, threads: int | None
 ) -> dict:
     """The report JSON of one trial (``<stem>.tcpe-report.json`` of ``tcpe run PATH --trial
     KEY``) as a dict. Warnings are not shown: the report lists them."""
+    import tcpe_cli
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        if _api_takes_trials():
-            import tcpe_cli
-
-            result = tcpe_cli.analyse(
-                path, trial=key, rate=rate, min_group=min_group, threads=threads
-            )
-            return result.report.to_dict()
-        from tcpe_cli.batching.work import RunOptions, process_file
-
-        with tempfile.TemporaryDirectory() as out:
-            written = process_file(
-                path,
-                out,
-                Settings(min_group=min_group),
-                RunOptions(rate=rate, threads=threads),
-                stem=f"{path.stem}.{key}",
-                sta_trial=key,
-            ).written
-            report = next(p for p in written if p.name.endswith(".tcpe-report.json"))
-            return json.loads(report.read_text())
+        result = tcpe_cli.analyse(path, trial=key, rate=rate, min_group=min_group, threads=threads)
+    return result.report.to_dict()
 
 
 def trial_errors(report: dict) -> dict[str, dict[str, dict[str, float]]]:
@@ -168,11 +140,16 @@ def trial_errors(report: dict) -> dict[str, dict[str, dict[str, float]]]:
                 methods[method] = {
                     "frames": int(frames),
                     "angle_rms_deg": float(rms),
-                    "angle_max_deg": float(row.get("angle_max_deg") or math.nan),
+                    "angle_max_deg": _or_nan(row.get("angle_max_deg")),
                 }
         if methods:
             out[segment] = methods
     return out
+
+
+def _or_nan(value: float | None) -> float:
+    """A report's number, NaN for none (null in the JSON); 0 stays 0."""
+    return math.nan if value is None else float(value)
 
 
 def _one_line(error: Exception) -> str:

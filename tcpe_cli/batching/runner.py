@@ -424,6 +424,10 @@ def run_batch(
                     ", ".join(map(str, paths)),
                 )
     items = _plan(trials, out_path)
+    if settings.segments and all(item.sta_trial is None for item in items):
+        # every trial's segments are the given ones: a joint between others is said once,
+        # before any trial (an STA file's trials add their own segments: checked in each)
+        settings.check_joint_segments()
     report_dir = out_path if out_path is not None else Path.cwd()
     result = BatchRun(items, report_path=report_dir / "tcpe-report.md")
     with ExitStack() as locks:

@@ -145,7 +145,8 @@ class ClusterResult:
     markers); NaN where the method has no estimate. ``E_HD`` ||E|| of the homogeneous fit;
     ``n_valid`` valid TCPEs; ``group_size[g]`` TCPEs in group g; ``E_max[g]`` and ``dphi_max[g]``
     (deg) the largest ||E|| and ||dphi|| in group g ('all', 'combined', 'E', 'dphi',
-    'combined3'); ``converged`` False where a paper's group's Karcher mean reached max_iter; ``HD_conditioning`` the
+    'combined3'); ``converged`` False where a Karcher mean (a group's, or the soft one's)
+    reached max_iter; ``HD_conditioning`` the
     smallest over the largest eigenvalue of sum dX (x) dX over the markers visible in the frame
     (NaN with fewer than 4), how far from planar the homogeneous fit's reference configuration
     is (``lsq.HD_CONDITIONING_LIMIT``); ``translations[m]`` (n_frames, 3), mm, the translation t
@@ -524,18 +525,14 @@ def _analyse_chunk(
     translations = _translations(x, X, y, Y, quaternions, in_group, triangles)
     # beyond the paper: the same TCPEs, weighted smoothly by N_combined (a weighted eq. 19),
     # and a rigid fit (a weighted eq. 23) of the markers weighted by their combined triangles
-    soft = np.where(
-        take_part,
-        soft_weights(
-            N_combined.T, max(settings.threshold, SOFT_SCALE_MIN), min_group=settings.min_group
-        ).T,
-        0.0,
-    )
-    quaternions["soft"], _ = tcpe_soft_mean(
+    # (N_combined is NaN, so the weight 0, for a TCPE that takes no part)
+    soft = soft_weights(
+        N_combined.T, max(settings.threshold, SOFT_SCALE_MIN), min_group=settings.min_group
+    ).T
+    quaternions["soft"], soft_converged = tcpe_soft_mean(
         q.transpose(2, 1, 0), soft.T, tol=settings.tol, max_iter=settings.max_iter
     )
-    # (the paper's groups' convergence is what ``converged`` reports; the soft mean's, the
-    # same iteration with other weights, converged in every frame of the sample data)
+    converged &= soft_converged
     translations["soft"] = weighted_translation(
         x, X, quaternions["soft"], marker_weights(soft.T, triangles, len(X))
     )
@@ -553,7 +550,9 @@ def _analyse_chunk(
     )
     # (a frame whose group is the combined group's has its mean: only the others are averaged)
     same = (in_group[GROUP3] == in_group["combined"]).all(0)
-    q3, _ = _group_means(q, take_part, in_group, (GROUP3,), enough & ~same, settings)
+    averaged = enough & ~same
+    q3, ok3 = _group_means(q, take_part, in_group, (GROUP3,), averaged, settings)
+    converged[averaged] &= ok3
     q3[GROUP3][same] = quaternions["combined"][same]
     quaternions.update(q3)
     translations.update(_translations(x, X, None, None, q3, in_group, triangles))

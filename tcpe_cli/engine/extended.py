@@ -145,8 +145,8 @@ def relative_translation_norms(
     c_x = (x[:, triangles[:, 0]] + x[:, triangles[:, 1]] + x[:, triangles[:, 2]]) / 3
     arm = point[:, None] - X[:, triangles].mean(2)  # (3, t)
     p = c_x + R[:, 0] * arm[0, :, None] + R[:, 1] * arm[1, :, None] + R[:, 2] * arm[2, :, None]
-    p = np.where(valid, p, np.nan)
     coordinates = np.ascontiguousarray(np.where(valid, p, 0.0).transpose(0, 2, 1))  # (3, f, t)
+    p[:, ~valid] = np.nan
     ok = valid.T  # (frames, tcpes)
     n_tri = valid.sum(0)
 
@@ -282,8 +282,10 @@ def soft_weights(
     in time and lets the cleanest TCPEs count most. The scale keeps the paper's two rules in
     a soft form: a TCPE at the threshold weighs e^-1 = 0.37 (gaussian) or 0.56 (tukey), and
     where fewer than k TCPEs pass the threshold (the paper then takes the k smallest N), s
-    grows until the k smallest weigh at least that much. N is eq. 17's normalised measure, so
-    every frame's smallest is 0 and weighs 1: the weights never all vanish. The gaussian
+    grows until the k smallest weigh at least that much, so that with ``min_group`` the k
+    smallest never all vanish (N_combined, a mean of two normalised measures, need not have a
+    0; without ``min_group`` Tukey's weights of a frame whose every N is beyond 2 s are all
+    0, and that frame has no soft estimate). The gaussian
     never excludes a TCPE; Tukey's biweight, the classic redescending weight of robust
     regression [2]_, excludes those beyond 2 s, as the filter does, but smoothly.
 

@@ -634,13 +634,13 @@ def karcher_mean_quat(
     Parameters
     ----------
     q : (..., N, 4) ndarray, unit quaternions (either sign); broadcast against mask.
-    mask : (..., N) bool ndarray, the members of each set; every set needs at least one.
+    mask : (..., N) bool ndarray, the members of each set.
     tol : stop a set when the norm of its update is below this, rad.
     max_iter : iterations at most.
 
     Returns
     -------
-    q_avg : (..., 4) ndarray, the mean (w >= 0).
+    q_avg : (..., 4) ndarray, the mean (w >= 0); NaN for a set without members.
     converged : (...) bool ndarray, False where max_iter was reached first.
 
     Notes
@@ -671,18 +671,8 @@ def karcher_mean_quat(
     >>> print(np.round(np.degrees(2 * np.arctan2(q_avg[:, 3], q_avg[:, 0])), 6), converged)
     [30. 15.] [ True  True]
     """
-    batch, n = mask.shape[:-1], mask.shape[-1]
-    mask = mask.reshape(-1, n)
-    q = np.broadcast_to(q, batch + (n, 4)).reshape(-1, n, 4)
-    q = np.where(mask[..., None], q, [1.0, 0.0, 0.0, 0.0])  # non-members take no part, NaN or not
-    weights = mask / np.maximum(mask.sum(-1), 1)[:, None]
-    q_avg, converged = karcher_mean_cf(
-        np.ascontiguousarray(q.transpose(2, 1, 0)),
-        np.ascontiguousarray(weights.T),
-        tol=tol,
-        max_iter=max_iter,
-    )
-    return q_avg.T.reshape(batch + (4,)), converged.reshape(batch)
+    # each member weighs 1 / (set size): eq. 19's mean, the equally weighted Karcher mean
+    return karcher_mean_weighted(q, np.asarray(mask, dtype=np.float64), tol=tol, max_iter=max_iter)
 
 
 def karcher_mean(
@@ -867,8 +857,7 @@ def karcher_mean_weighted(
 
     R_avg = argmin over SO(3) of sum_i w_i ||log(R_i^T R)||_F^2, the weights normalised to
     sum to 1 in each set. With the weights 1 (or any one constant) on a set's members and 0
-    elsewhere it is ``karcher_mean_quat`` of that mask, bit for bit: both call
-    ``karcher_mean_cf`` with the same numbers.
+    elsewhere it is ``karcher_mean_quat`` of that mask (which is this, with the mask's weights).
 
     Parameters
     ----------

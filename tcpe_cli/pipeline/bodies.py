@@ -99,10 +99,6 @@ class SegmentPose:
     chain: tuple[str, ...]
     source: np.ndarray
 
-    def source_names(self) -> list[str | None]:
-        """Each frame's estimate by name (None where the segment has no pose)."""
-        return [self.chain[k] if k >= 0 else None for k in self.source.tolist()]
-
     def counts(self) -> dict[str, int]:
         """Frames by the estimate that gave the pose, in the chain's order, then 'none'."""
         out = {m: int((self.source == k).sum()) for k, m in enumerate(self.chain)}
@@ -127,7 +123,7 @@ def segment_pose(tr: TrialResult, method: str, fallback: bool = True) -> Segment
     """
     r = tr.result
     chain = tuple(m for m in fallback_chain(method, fallback) if m in r.quaternions)
-    n = r.quaternions[method].shape[0]
+    n = r.n_frames
     q = np.full((n, 4), np.nan)
     t = np.full((n, 3), np.nan)
     source = np.full(n, -1, dtype=np.int8)

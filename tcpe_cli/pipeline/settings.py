@@ -486,8 +486,6 @@ class Settings:
                     f"a joint is between two segments, got {joint.proximal} twice", where
                 )
             check_sequence(joint.sequence, where)
-        if self.segments:  # without, the segments may be a file's (STA data sharing): see plan
-            self.check_joint_segments()
 
     def with_segments(self, segments: Sequence[Segment], **changes: Any) -> Settings:
         """These settings with other segments (a file's: the STA data-sharing format), and
@@ -500,7 +498,10 @@ class Settings:
         return replace(self, segments=tuple(segments), axis=axis, reference=reference, **changes)
 
     def check_joint_segments(self) -> None:
-        """Every joint's two segments are segments of these settings.
+        """Every joint's two segments are segments of these settings. Checked once the
+        segments are a trial's (:func:`~tcpe_cli.pipeline.analysis.prepare_segments`: an STA
+        file's trial adds its own to those given) and, for a batch of files that add none,
+        before the batch.
 
         Raises
         ------

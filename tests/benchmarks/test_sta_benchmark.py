@@ -185,3 +185,22 @@ def test_a_folder_without_files_is_an_error(tmp_path, capsys):
 def test_the_benchmarks_examples():
     failures, tests = doctest.testmod(sta_benchmark)
     assert tests >= 3 and failures == 0
+
+
+def test_an_exact_zero_is_a_number_and_a_missing_one_is_nan():
+    """Rigid markers give an error of exactly 0: it is 0, not a missing number."""
+    report = {
+        "segments": {
+            "thigh": {
+                "poses": {
+                    "errors_3d": {
+                        "RB": {"frames": 5, "angle_rms_deg": 0.0, "angle_max_deg": 0.0},
+                        "E": {"frames": 5, "angle_rms_deg": 1.0, "angle_max_deg": None},
+                    }
+                }
+            }
+        }
+    }
+    errors = sta_benchmark.trial_errors(report)["thigh"]
+    assert errors["RB"]["angle_max_deg"] == 0.0
+    assert math.isnan(errors["E"]["angle_max_deg"])

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _shared import DATA, TCPE, invoke
+from _shared import DATA, SAMPLE_DATA, TCPE, invoke
 
 from tcpe_cli.errors import InputFileError, SelectionError
 from tcpe_cli.io import InputFileWarning, read_trial
@@ -200,3 +200,23 @@ def test_compare_paper_with_reference_none_says_so_once(blank_units, tmp_path):
     assert result.exit_code == 0, result.output
     assert result.output.splitlines().count(said) == 1
     assert "paper" not in invoke(*base).output
+
+
+def test_a_joint_between_segments_no_trial_has_is_one_error_before_the_batch(tmp_path):
+    """A batch of C3D and CSV files has the given segments in every trial: a joint to another
+    is refused once, up front, not once a trial."""
+    out = tmp_path / "out"
+    result = invoke(
+        "batch",
+        SAMPLE_DATA,
+        "--segment",
+        "rod=markers5-11",
+        "--joint",
+        "knee=rod:shank",
+        "--out",
+        out,
+    )
+    assert result.exit_code == 2, result.output
+    assert result.stderr.count("\n") == 1, result.stderr
+    assert "--joint knee: no segment 'shank' (segments: rod)" in result.stderr
+    assert not out.exists() or not any(out.rglob("*.parquet"))

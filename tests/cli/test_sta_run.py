@@ -283,6 +283,16 @@ def test_segment_chooses_a_segments_markers_and_the_others_stay_the_files(tmp_pa
     assert set(meta["segments"]) == {"R_thigh", "R_shank"}
     wrong = invoke("run", path, "--segment", "R_foot=R_thigh.M01,R_thigh.M02,R_thigh.M03")
     assert wrong.exit_code == 2 and "no segment 'R_foot' in subj01.trial01" in wrong.stderr
+    # a joint to a segment the file gives (the shank), beside the one chosen (the thigh)
+    knee = ("--joint", "knee=R_thigh:R_shank")
+    joint = invoke("run", path, "--segment", chosen, *knee, "--no-plots", "--out", tmp_path / "j")
+    assert joint.exit_code == 0, joint.output
+    joints = pd.read_parquet(tmp_path / "j" / "leg.subj01.trial01.tcpe-joints.parquet")
+    assert set(joints["joint"]) == {"knee"}
+    # a joint to a segment the trial lacks is left out with a note, as in a batch of legs
+    typo = invoke("run", path, "--segment", chosen, "--joint", "knee=R_thigh:R_shin")
+    assert typo.exit_code == 0, typo.output
+    assert "joint knee (R_thigh:R_shin) is left out" in typo.stderr
 
 
 def test_the_joint_pose_method_chooses_the_pair_that_agrees_at_the_knee(tmp_path):
