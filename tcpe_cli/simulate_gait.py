@@ -96,12 +96,14 @@ import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cache
 from pathlib import Path
 
 import numpy as np
 
 from .engine.lsq import rigid_body
 from .errors import OutputError
+from .system.files import write_text_atomic
 from .trial import Trial
 
 __all__ = [
@@ -218,8 +220,14 @@ def _fourier_fit(events: Sequence[tuple[float, float]], n_harmonics: int) -> np.
     return np.array(coefs)
 
 
-_HIP_COEFS = _fourier_fit(HIP_FLEXION_EVENTS, _HARMONICS)
-_KNEE_COEFS = _fourier_fit(KNEE_FLEXION_EVENTS, _HARMONICS)
+@cache
+def _coefficients() -> tuple[np.ndarray, np.ndarray]:
+    """The hip's and the knee's Fourier coefficients, fitted once, when first needed (the
+    spline is scipy's: importing this module does not load it)."""
+    return (
+        _fourier_fit(HIP_FLEXION_EVENTS, _HARMONICS),
+        _fourier_fit(KNEE_FLEXION_EVENTS, _HARMONICS),
+    )
 
 
 def _fourier(coefs: np.ndarray, phase: np.ndarray) -> np.ndarray:
@@ -254,10 +262,11 @@ def gait_angles(phase: np.ndarray) -> dict[str, np.ndarray]:
     ([30.0, -10.0, 17.0], [5.0, 12.0, 62.0])
     """
     phase = np.asarray(phase, dtype=np.float64)
-    knee = _fourier(_KNEE_COEFS, phase)
+    hip_coefs, knee_coefs = _coefficients()
+    knee = _fourier(knee_coefs, phase)
     w = 2 * np.pi * phase
     return {
-        "hip_flexion": _fourier(_HIP_COEFS, phase),
+        "hip_flexion": _fourier(hip_coefs, phase),
         "knee_flexion": knee,
         "hip_adduction": 4.0 * np.sin(w + 0.3) + 1.5 * np.sin(2 * w),
         "hip_rotation": 3.0 * np.sin(w - 0.8),
@@ -763,7 +772,7 @@ def write_gait_set(folder: str | Path, gait: GaitSet | None = None, **options) -
             write_c3d(item.trial, path)
             paths.append(path)
         toml = where / "segments.toml"
-        _write_text(toml, _segments_toml(subject))
+        write_text_atomic(toml, _segments_toml(subject))
         paths.append(toml)
         manifest["subjects"][subject.name] = {
             "clusters": {s: len(subject.segments[s].skin) for s in SEGMENTS},
@@ -776,16 +785,9 @@ def write_gait_set(folder: str | Path, gait: GaitSet | None = None, **options) -
             },
         }
     path = folder / "gait-set.json"
-    _write_text(path, json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    write_text_atomic(path, json.dumps(manifest, indent=2, sort_keys=True) + "\n")
     paths.append(path)
     return paths
-
-
-def _write_text(path: Path, text: str) -> None:
-    try:
-        path.write_text(text, encoding="utf-8")
-    except OSError as exc:
-        raise OutputError(f"{path}: cannot write: {exc.strerror or exc}") from exc
 
 
 def artefact_in_bone_frame(

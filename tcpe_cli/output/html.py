@@ -372,13 +372,18 @@ def _report_body(report: Report) -> list[str]:
     return out
 
 
-def _warnings(report: Report) -> list[str]:
+def _warnings(
+    report: Report, title: str = "Warnings", css_class: str | None = "warnings"
+) -> list[str]:
+    """A report's ``warnings`` as a list under ``title``: a trial's Warnings; a pooled report's
+    Notes, as the Markdown report's '## Notes'."""
     warnings = report.warnings or []
     if not warnings:
         return []
+    css = f' class="{css_class}"' if css_class else ""
     return [
-        "<h2>Warnings</h2>",
-        '<ul class="warnings">',
+        f"<h2>{title}</h2>",
+        f"<ul{css}>",
         *(f"<li>{escape(str(w))}</li>" for w in warnings),
         "</ul>",
     ]
@@ -493,20 +498,8 @@ def batch_html(pooled_report: Report, trial_pages: list[tuple[str, str | None]])
         body += ["<h2>Files that failed</h2>", '<ul class="warnings">']
         body += [f"<li>{escape(str(f['file']))}: {escape(str(f['error']))}</li>" for f in failures]
         body += ["</ul>"]
-    body += _notes(pooled_report)
+    body += _warnings(pooled_report, "Notes", css_class=None)
     return _page(title, body)
-
-
-def _notes(report: Report) -> list[str]:
-    """A pooled report's notes (its ``warnings``), as the Markdown report's '## Notes'."""
-    if not report.warnings:
-        return []
-    return [
-        "<h2>Notes</h2>",
-        "<ul>",
-        *(f"<li>{escape(str(w))}</li>" for w in report.warnings),
-        "</ul>",
-    ]
 
 
 def write_batch_html(

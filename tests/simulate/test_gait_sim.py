@@ -210,3 +210,10 @@ def test_bad_sizes_are_one_line(tmp_path):
     result = CliRunner().invoke(app, ["simulate", "--gait", "--subjects", "0", str(tmp_path)])
     assert result.exit_code == 2
     assert "n_subjects >= 1" in result.output
+
+
+def test_the_gait_options_without_gait_are_refused_not_ignored(tmp_path):
+    result = CliRunner().invoke(app, ["simulate", str(tmp_path), "--seed", "3", "--rate", "50"])
+    assert result.exit_code == 2
+    assert "--rate, --seed are options of the gait test bed: add --gait" in result.output
+    assert not any(tmp_path.iterdir())  # nothing written
