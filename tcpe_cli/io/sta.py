@@ -100,6 +100,20 @@ _NUMBER = re.compile(r"([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)(?:\s*(kHz|Hz)
 Node: TypeAlias = "dict[str, Node] | str | np.ndarray"
 
 
+@dataclass(frozen=True, eq=False)
+class _Keyed:
+    """A trial of a subject: ``key``, 'subj01.trial01', is how the readers and ``--trial``
+    name it."""
+
+    subject: str
+    name: str
+
+    @property
+    def key(self) -> str:
+        """'subj01.trial01', as :func:`read_sta_trial` and ``--trial`` take it."""
+        return f"{self.subject}.{self.name}"
+
+
 @dataclass(frozen=True)
 class StaSegment:
     """One segment of a trial read from the format: what its labels in the Trial are.
@@ -125,7 +139,7 @@ class StaSegment:
 
 
 @dataclass(frozen=True, eq=False)
-class StaTrial:
+class StaTrial(_Keyed):
     """One trial of a file in the format.
 
     Attributes
@@ -139,15 +153,8 @@ class StaTrial:
     segments : tuple of StaSegment, the segments with a pose (gRa, gta), in the file's order.
     """
 
-    subject: str
-    name: str
     trial: Trial
     segments: tuple[StaSegment, ...]
-
-    @property
-    def key(self) -> str:
-        """'subj01.trial01', as :func:`read_sta_trial` and ``--trial`` take it."""
-        return f"{self.subject}.{self.name}"
 
 
 @dataclass(frozen=True)
@@ -171,18 +178,11 @@ class StaSegmentLayout:
 
 
 @dataclass(frozen=True)
-class StaTrialLayout:
+class StaTrialLayout(_Keyed):
     """One trial as the file holds it: its subject, name, frames and segments."""
 
-    subject: str
-    name: str
     n_frames: int
     segments: tuple[StaSegmentLayout, ...]
-
-    @property
-    def key(self) -> str:
-        """'subj01.trial01'."""
-        return f"{self.subject}.{self.name}"
 
 
 @dataclass(frozen=True)
@@ -439,9 +439,7 @@ class _Segment:
 
 
 @dataclass(frozen=True, eq=False)
-class _Trial:
-    subject: str
-    name: str
+class _Trial(_Keyed):
     n_frames: int
     segments: tuple[_Segment, ...]
 
@@ -768,9 +766,9 @@ def read_sta_trial(
     if key is None:
         return _sta_trial(sta, sta.trials[0], rate)
     for trial in sta.trials:
-        if f"{trial.subject}.{trial.name}" == key:
+        if trial.key == key:
             return _sta_trial(sta, trial, rate)
-    keys = ", ".join(f"{t.subject}.{t.name}" for t in sta.trials)
+    keys = ", ".join(t.key for t in sta.trials)
     raise InputFileError(f"no trial {key!r}: the file holds {keys}", sta.path)
 
 
@@ -825,7 +823,7 @@ def _sta_trial(sta: _File, trial: _Trial, rate: float | None) -> StaTrial:
     for seg in trial.segments:
         if seg.R is None or seg.t is None:
             notice(
-                f"{trial.subject}.{trial.name}.{seg.name} has no pose (gRa, gta): skipped",
+                f"{trial.key}.{seg.name} has no pose (gRa, gta): skipped",
                 notes,
                 path,
             )

@@ -252,15 +252,17 @@ def _reference_frame(selection: Selection, spec: FrameSpec, where: str):
     """A segment's anatomical frame built from its landmarks in the reference configuration."""
     parameter = Parameter("frames", selection.segment)
     assert selection.landmark_configuration is not None  # always set (see select)
-    at = dict(zip(selection.landmarks, selection.landmark_configuration))
-    for label in spec.labels:
-        if label not in at:
+    at = {}
+    for label in spec.labels:  # matched as a selection matches ('LE' is a file's 'Ann:LE')
+        found, _ = label_matches(label, selection.landmarks)
+        if len(found) != 1:
             known = ", ".join(selection.landmarks) or "none"
             raise SettingsError(
                 f"{label} is not a landmark of segment {selection.segment} (its landmarks: "
                 f"{known}); a frame is built from the segment's landmarks",
                 parameter,
             )
+        at[label] = selection.landmark_configuration[found[0]]
         if not np.isfinite(at[label]).all():
             raise SelectionError(
                 f"{label} is missing in {where}: no frame is built there", parameter

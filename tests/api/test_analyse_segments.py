@@ -166,3 +166,25 @@ def test_api_settings_errors_are_the_commands():
         tcpe_cli.analyse(MOTION, segments={"thigh": THIGH}, landmarks={"shank": "LANK"})
     with pytest.raises(tcpe_cli.SelectionError, match="LF09"):
         tcpe_cli.analyse(MOTION, segments={"thigh": ["LF01", "LF02", "LF09"]}, static=STATIC)
+
+
+def test_a_frames_landmarks_are_matched_as_the_selection_matches_them():
+    """A Vicon subject's prefix ('Ann:AXIS1'): the landmarks given bare are the file's, and so
+    are the frame's; the frame is the one of the same trial without the prefix."""
+    from tcpe_cli.simulate import simulate_trial
+    from tcpe_cli.trial import Trial
+
+    plain = simulate_trial(1, n_cycles=1)
+    prefixed = Trial(["Ann:" + label for label in plain.labels], plain.points, plain.rate)
+    kwargs: dict = {
+        "segments": {"rod": "SOFT1,SOFT2,SOFT3,SOFT4"},
+        "landmarks": {"rod": "AXIS1,AXIS2,ROD1"},
+        "frames": {"rod": "origin=AXIS1;x=AXIS1,AXIS2;xy=AXIS1,AXIS2,ROD1"},
+    }
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        a = tcpe_cli.analyse(plain, **kwargs).frames
+        b = tcpe_cli.analyse(prefixed, **kwargs).frames
+    frame_columns = [c for c in a.columns if c.startswith(("a_", "o_"))]
+    assert a[[c for c in frame_columns if "_combined_" in c]].notna().all().all()
+    pd.testing.assert_frame_equal(a[frame_columns], b[frame_columns])
