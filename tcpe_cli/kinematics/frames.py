@@ -47,7 +47,7 @@ import numpy as np
 
 from ..engine.rotations import quat_from_matrix
 from ..errors import Parameter, SettingsError
-from .joints import CardanAngles, cardan_angles
+from .joints import CardanAngles, cardan_angles, joint_rotation
 
 __all__ = [
     "CLINICAL_ANGLES",
@@ -568,13 +568,13 @@ def jcs_angles(
     >>> from tcpe_cli.kinematics.frames import jcs_angles
     >>> thigh = Rotation.from_euler("Y", 20, degrees=True).as_matrix()[None]
     >>> shank = thigh @ Rotation.from_euler("ZXY", [-30, 0, 5], degrees=True).as_matrix()
-    >>> print(np.round(jcs_angles(thigh, shank).angles, 6))
+    >>> print(np.round(jcs_angles(thigh, shank).angles, 6) + 0.0)
     [[-30.   0.   5.]]
     """
-    a_proximal = np.asarray(a_proximal, dtype=np.float64)
-    a_distal = np.asarray(a_distal, dtype=np.float64)
-    R = np.swapaxes(a_proximal, -1, -2) @ a_distal
-    return cardan_angles(quat_from_matrix(R), sequence)
+    # the steps of a run's joints between frames (pipeline.bodies.joint_results), on matrices
+    q_proximal = quat_from_matrix(np.asarray(a_proximal, dtype=np.float64))
+    q_distal = quat_from_matrix(np.asarray(a_distal, dtype=np.float64))
+    return cardan_angles(joint_rotation(q_proximal, q_distal), sequence)
 
 
 def clinical_angles(

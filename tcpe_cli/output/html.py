@@ -13,20 +13,25 @@ from html import escape
 from pathlib import Path
 from urllib.parse import quote
 
-from ..kinematics.frames import CLINICAL_ANGLES
 from ..pipeline.table1 import TABLE_METHODS, Report, ReportKind
 from ..system.files import write_text_atomic
 from .report import (
     NOT_AVAILABLE,
     WITHOUT_WORDS,
+    clinical_rows,
     compared_words,
     conditioning_sentence,
+    errors_3d_rows,
     format_number,
     format_range,
     format_with_pct,
+    joint_error_rows,
+    joint_range_rows,
+    landmark_error_rows,
     method_label,
     missing_counts,
     partial_sentence,
+    points_rows,
     pose_sources_line,
     rmse_cell,
     table_footnotes,
@@ -182,78 +187,23 @@ def _poses_html(poses: dict) -> list[str]:
     out = [
         f"<h3>Markers and landmarks reconstructed ({escape(poses['pose_method'])})</h3>",
         f"<p>{escape(pose_sources_line(poses))}</p>",
-        _table(
-            ["point", "kind", "frames", "RMS [mm]", "max [mm]"],
-            [
-                [
-                    escape(label),
-                    row["kind"],
-                    str(row["frames"]),
-                    format_number(row["rms_mm"]),
-                    format_number(row["max_mm"]),
-                ]
-                for label, row in poses["points"].items()
-            ],
-            numeric_from=2,
-        ),
+        _table(*points_rows(poses), numeric_from=2),
     ]
     errors = poses.get("errors_3d")
     if errors:
         out += [
             "<h3>3-D errors against the truth (truth markers, or the bone's pose)</h3>",
-            _table(
-                [
-                    "method",
-                    "frames",
-                    "angle RMS [deg]",
-                    "angle max [deg]",
-                    "translation RMS [mm]",
-                    "translation max [mm]",
-                    "at the centroid RMS [mm]",
-                    "at the centroid max [mm]",
-                ],
-                [
-                    [
-                        m,
-                        str(r["frames"]),
-                        *(
-                            format_number(r[k])
-                            for k in (
-                                "angle_rms_deg",
-                                "angle_max_deg",
-                                "translation_rms_mm",
-                                "translation_max_mm",
-                                "centroid_rms_mm",
-                                "centroid_max_mm",
-                            )
-                        ),
-                    ]
-                    for m, r in errors.items()
-                ],
-            ),
+            _table(*errors_3d_rows(errors)),
         ]
     landmarks = poses.get("landmark_errors")
     if landmarks:
-        methods = list(next(iter(landmarks.values())))
         out += [
             "<h3>Landmarks against the truth</h3>",
             (
                 "<p>Distance between where each method's pose puts a landmark and where the "
                 "truth puts it, RMS / max [mm].</p>"
             ),
-            _table(
-                ["landmark", *methods],
-                [
-                    [
-                        escape(label),
-                        *(
-                            f"{format_number(e[m]['rms_mm'])} / {format_number(e[m]['max_mm'])}"
-                            for m in methods
-                        ),
-                    ]
-                    for label, e in landmarks.items()
-                ],
-            ),
+            _table(*landmark_error_rows(landmarks)),
         ]
     return out
 
@@ -261,64 +211,23 @@ def _poses_html(poses: dict) -> list[str]:
 def _joints_html(joints: dict) -> list[str]:
     out = ["<h2>Joints</h2>"]
     for name, j in joints.items():
-        seq = j["sequence"]
         out += [
             (
                 f"<h3>{escape(name)} ({escape(j['proximal'])} -&gt; {escape(j['distal'])}, "
-                f"{escape(seq)})</h3>"
+                f"{escape(j['sequence'])})</h3>"
             ),
-            _table(
-                [
-                    "method",
-                    "frames",
-                    *(f"{seq[k]} angle {k + 1} range [deg]" for k in range(3)),
-                    "near gimbal lock",
-                ],
-                [
-                    [
-                        m,
-                        str(r["frames"]),
-                        *(
-                            format_range(r[f"angle_{k}_min"], r[f"angle_{k}_max"])
-                            for k in (1, 2, 3)
-                        ),
-                        str(r["frames_near_gimbal_lock"]),
-                    ]
-                    for m, r in j["methods"].items()
-                ],
-            ),
+            _table(*joint_range_rows(j)),
         ]
-        clinical = {m: r for m, r in j["methods"].items() if "flexion_min" in r}
-        if clinical:
+        clinical = clinical_rows(j)
+        if clinical[1]:
             out += [
                 "<p>Clinical angles (positive on both sides), range [deg]:</p>",
-                _table(
-                    ["method", "flexion", "adduction", "internal rotation"],
-                    [
-                        [m, *(format_range(r[f"{a}_min"], r[f"{a}_max"]) for a in CLINICAL_ANGLES)]
-                        for m, r in clinical.items()
-                    ],
-                ),
+                _table(*clinical),
             ]
-        errors = j.get("errors")
-        if errors:
+        if j.get("errors"):
             out += [
                 "<p>Errors against the true angles (method - true), RMS / max [deg]:</p>",
-                _table(
-                    ["method", "frames", *(f"{seq[k]} angle {k + 1}" for k in range(3))],
-                    [
-                        [
-                            m,
-                            str(e["frames"]),
-                            *(
-                                f"{format_number(e['rms_deg'][k])} / "
-                                f"{format_number(e['max_deg'][k])}"
-                                for k in range(3)
-                            ),
-                        ]
-                        for m, e in errors.items()
-                    ],
-                ),
+                _table(*joint_error_rows(j)),
             ]
     return out
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..kinematics.frames import CLINICAL_ANGLES
 from ..pipeline.table1 import PAPER_TABLE1, TABLE_METHODS, Report, ReportKind
 from ..system.files import write_text_atomic
 
@@ -217,6 +218,120 @@ def pose_sources_line(poses: dict) -> str:
     return f"Pose by frame: {', '.join(parts + [f'none {none}'])}."
 
 
+Rows = tuple[list[str], list[list[str]]]
+
+
+def markdown_table(rows: Rows) -> list[str]:
+    """A table of a header and rows of text cells (:func:`points_rows`...) as Markdown lines."""
+    header, body = rows
+    return [
+        "| " + " | ".join(header) + " |",
+        "|---|" + "---|" * (len(header) - 1),
+        *("| " + " | ".join(row) + " |" for row in body),
+    ]
+
+
+def _rms_max(rms: float, max_: float) -> str:
+    return f"{format_number(rms)} / {format_number(max_)}"
+
+
+def points_rows(poses: dict) -> Rows:
+    """Each point's distance from its reconstruction: the Markdown's and the HTML's table."""
+    header = ["point", "kind", "frames", "RMS [mm]", "max [mm]"]
+    body = [
+        [
+            label,
+            row["kind"],
+            str(row["frames"]),
+            format_number(row["rms_mm"]),
+            format_number(row["max_mm"]),
+        ]
+        for label, row in poses["points"].items()
+    ]
+    return header, body
+
+
+#: The 3-D errors' columns, in their tables' order.
+_ERRORS_3D = (
+    "angle_rms_deg",
+    "angle_max_deg",
+    "translation_rms_mm",
+    "translation_max_mm",
+    "centroid_rms_mm",
+    "centroid_max_mm",
+)
+
+
+def errors_3d_rows(errors: dict) -> Rows:
+    """Each method's 3-D errors against the truth."""
+    header = [
+        "method",
+        "frames",
+        "angle RMS [deg]",
+        "angle max [deg]",
+        "translation RMS [mm]",
+        "translation max [mm]",
+        "at the centroid RMS [mm]",
+        "at the centroid max [mm]",
+    ]
+    body = [
+        [m, str(row["frames"]), *(format_number(row[k]) for k in _ERRORS_3D)]
+        for m, row in errors.items()
+    ]
+    return header, body
+
+
+def landmark_error_rows(landmarks: dict) -> Rows:
+    """Each landmark's distance from where the truth puts it, by method, RMS / max."""
+    methods = list(next(iter(landmarks.values())))
+    body = [
+        [label, *(_rms_max(e[m]["rms_mm"], e[m]["max_mm"]) for m in methods)]
+        for label, e in landmarks.items()
+    ]
+    return ["landmark", *methods], body
+
+
+def joint_range_rows(joint: dict) -> Rows:
+    """A joint's angle ranges by method, in its sequence."""
+    seq = joint["sequence"]
+    header = [
+        "method",
+        "frames",
+        *(f"{seq[k]} angle {k + 1} range [deg]" for k in range(3)),
+        "near gimbal lock",
+    ]
+    body = [
+        [
+            m,
+            str(row["frames"]),
+            *(format_range(row[f"angle_{k}_min"], row[f"angle_{k}_max"]) for k in (1, 2, 3)),
+            str(row["frames_near_gimbal_lock"]),
+        ]
+        for m, row in joint["methods"].items()
+    ]
+    return header, body
+
+
+def clinical_rows(joint: dict) -> Rows:
+    """A joint's clinical angle ranges by method; no rows where it has none."""
+    body = [
+        [m, *(format_range(row[f"{a}_min"], row[f"{a}_max"]) for a in CLINICAL_ANGLES)]
+        for m, row in joint["methods"].items()
+        if "flexion_min" in row
+    ]
+    return ["method", "flexion", "adduction", "internal rotation"], body
+
+
+def joint_error_rows(joint: dict) -> Rows:
+    """A joint's angle errors against the true angles by method, RMS / max."""
+    seq = joint["sequence"]
+    body = [
+        [m, str(row["frames"]), *(_rms_max(row["rms_deg"][k], row["max_deg"][k]) for k in range(3))]
+        for m, row in (joint.get("errors") or {}).items()
+    ]
+    return ["method", "frames", *(f"{seq[k]} angle {k + 1}" for k in range(3))], body
+
+
 def poses_markdown(poses: dict, level: str = "##") -> list[str]:
     """A segment's poses as Markdown lines: each point's distance from its reconstruction and,
     with truth markers, the 3-D errors of each method."""
@@ -231,15 +346,9 @@ def poses_markdown(poses: dict, level: str = "##") -> list[str]:
             "error of a landmark worn in the trial."
         ),
         "",
-        "| point | kind | frames | RMS [mm] | max [mm] |",
-        "|---|---|---|---|---|",
+        *markdown_table(points_rows(poses)),
+        "",
     ]
-    for label, row in poses["points"].items():
-        out.append(
-            f"| {label} | {row['kind']} | {row['frames']} | "
-            f"{format_number(row['rms_mm'])} | {format_number(row['max_mm'])} |"
-        )
-    out.append("")
     errors = poses.get("errors_3d")
     if errors:
         out += [
@@ -251,24 +360,11 @@ def poses_markdown(poses: dict, level: str = "##") -> list[str]:
                 "put the cluster's centroid."
             ),
             "",
-            (
-                "| method | frames | angle RMS [deg] | angle max [deg] | translation RMS [mm] | "
-                "translation max [mm] | at the centroid RMS [mm] | at the centroid max [mm] |"
-            ),
-            "|---|---|---|---|---|---|---|---|",
+            *markdown_table(errors_3d_rows(errors)),
+            "",
         ]
-        for m, row in errors.items():
-            out.append(
-                f"| {m} | {row['frames']} | {format_number(row['angle_rms_deg'])} | "
-                f"{format_number(row['angle_max_deg'])} | "
-                f"{format_number(row['translation_rms_mm'])} | "
-                f"{format_number(row['translation_max_mm'])} | "
-                f"{format_number(row['centroid_rms_mm'])} | {format_number(row['centroid_max_mm'])} |"
-            )
-        out.append("")
     landmarks = poses.get("landmark_errors")
     if landmarks:
-        methods = list(next(iter(landmarks.values())))
         out += [
             f"{level} Landmarks against the truth",
             "",
@@ -277,16 +373,9 @@ def poses_markdown(poses: dict, level: str = "##") -> list[str]:
                 "puts it (the bone's own landmark, against a bone pose), RMS / max [mm]."
             ),
             "",
-            "| landmark | " + " | ".join(methods) + " |",
-            "|---|" + "---|" * len(methods),
+            *markdown_table(landmark_error_rows(landmarks)),
+            "",
         ]
-        for label, by_method in landmarks.items():
-            cells = [
-                f"{format_number(by_method[m]['rms_mm'])} / {format_number(by_method[m]['max_mm'])}"
-                for m in methods
-            ]
-            out.append(f"| {label} | " + " | ".join(cells) + " |")
-        out.append("")
     return out
 
 
@@ -306,52 +395,27 @@ def joints_markdown(joints: dict) -> list[str]:
         out += [
             f"### {name} ({j['proximal']} -> {j['distal']}, {seq})",
             "",
-            (
-                f"| method | frames | {seq[0]} angle 1 range [deg] | {seq[1]} angle 2 range "
-                f"[deg] | {seq[2]} angle 3 range [deg] | near gimbal lock |"
-            ),
-            "|---|---|---|---|---|---|",
+            *markdown_table(joint_range_rows(j)),
+            "",
         ]
-        for m, row in j["methods"].items():
-            ranges = " | ".join(
-                format_range(row[f"angle_{k}_min"], row[f"angle_{k}_max"]) for k in (1, 2, 3)
-            )
-            out.append(f"| {m} | {row['frames']} | {ranges} | {row['frames_near_gimbal_lock']} |")
-        out.append("")
-        clinical = [m for m, row in j["methods"].items() if "flexion_min" in row]
-        if clinical:
+        clinical = clinical_rows(j)
+        if clinical[1]:
             out += [
                 (
                     "Clinical angles (flexion, adduction, internal rotation positive on both "
                     "sides), range [deg]:"
                 ),
                 "",
-                "| method | flexion | adduction | internal rotation |",
-                "|---|---|---|---|",
+                *markdown_table(clinical),
+                "",
             ]
-            for m in clinical:
-                row = j["methods"][m]
-                cells = " | ".join(
-                    format_range(row[f"{a}_min"], row[f"{a}_max"])
-                    for a in ("flexion", "adduction", "internal_rotation")
-                )
-                out.append(f"| {m} | {cells} |")
-            out.append("")
-        errors = j.get("errors")
-        if errors:
+        if j.get("errors"):
             out += [
                 "Errors against the true angles (method - true), RMS / max [deg]:",
                 "",
-                f"| method | frames | {seq[0]} angle 1 | {seq[1]} angle 2 | {seq[2]} angle 3 |",
-                "|---|---|---|---|---|",
+                *markdown_table(joint_error_rows(j)),
+                "",
             ]
-            for m, row in errors.items():
-                cells = " | ".join(
-                    f"{format_number(row['rms_deg'][k])} / {format_number(row['max_deg'][k])}"
-                    for k in range(3)
-                )
-                out.append(f"| {m} | {row['frames']} | {cells} |")
-            out.append("")
     return out
 
 
