@@ -31,7 +31,7 @@ from ..io.common import STA_SUFFIXES
 from ..output.paths import output_paths
 from ..output.report import write_report
 from ..pipeline.settings import Settings
-from ..pipeline.table1 import Report, TrialErrors, pooled_report
+from ..pipeline.table1 import Report, TrialErrors, pooled_report, segment_errors
 from ..system.files import output_set
 from ..system.process import AfterWork, Interrupts, Terminated, available_cores
 from .locks import folder_lock
@@ -596,7 +596,7 @@ def _write_pooled(
         trial.path = item.rel
     for name, segment in (report.segments or {}).items():  # each pooled segment's: its trials
         assert segment.trials is not None
-        having = [i for i in ok if name in _segment_names(i.errors)]
+        having = [i for i in ok if i.errors and name in dict(segment_errors(i.errors))]
         for trial, item in zip(segment.trials, having, strict=True):
             trial.path = item.rel
     report.settings = settings.record()
@@ -631,16 +631,6 @@ def _write_pooled(
                 f"note: removed {removed}: the pooled page of an earlier batch, whose pooled "
                 "report differs from this one (this batch writes no HTML without --plots)"
             )
-
-
-def _segment_names(errors: TrialErrors | None) -> list[str]:
-    """The segments a trial's errors pool into: its segments' names ('cluster' for a trial
-    analysed without segments, as :attr:`tcpe_cli.Result.segments` names it)."""
-    if errors is None:
-        return []
-    if errors.segments is None:
-        return ["cluster"]
-    return [e.segment for e in errors.segments if e.segment is not None]
 
 
 def _page_href(item: BatchItem, report_dir: Path) -> str | None:

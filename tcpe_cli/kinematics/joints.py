@@ -40,12 +40,6 @@ GIMBAL_MARGIN_DEG = 10.0
 #: degrees of the medio-lateral direction.
 TRAVEL_AXIS_DEG = 30.0
 
-_LAB_AXES = {
-    "X": np.array([1.0, 0.0, 0.0]),
-    "Y": np.array([0.0, 1.0, 0.0]),
-    "Z": np.array([0.0, 0.0, 1.0]),
-}
-
 # The sequences check_sequence accepts, as scipy's stubs spell Rotation.as_euler's.
 _Sequence = Literal[
     "XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX", "XYX", "XZX", "YXY", "YZY", "ZXZ", "ZYZ"
@@ -237,7 +231,7 @@ def sequence_for_travel(
     None None
     """
     check_sequence(sequence)
-    first = _LAB_AXES[sequence[0]]
+    first = np.eye(3)["XYZ".index(sequence[0])]  # the sequence's first axis, in the lab
     cosine = abs(float(first @ np.asarray(direction, dtype=np.float64)))
     if cosine < np.cos(np.radians(tolerance)):
         return None

@@ -153,12 +153,7 @@ def trial_products(
             e.poses = pose_summary(tr, p)
             e.warnings += _pose_gaps(p, len(tr.selection.cluster))
         if settings.joints:
-            joints = joint_results(
-                {tr.selection.segment: tr for tr in results},
-                settings.joints,
-                {p.segment: p.pose for p in points},
-                settings.sides,
-            )
+            joints = joint_results(by_name, settings.joints, chosen, settings.sides)
             for e, tr in zip(errors, results):  # a joint's notes in its distal segment's
                 e.warnings += [
                     (

@@ -32,6 +32,7 @@ __all__ = [
     "ReportKind",
     "TrialErrors",
     "pooled_report",
+    "segment_errors",
     "table1",
     "trial_errors",
     "trial_report",
@@ -486,13 +487,13 @@ def trial_report(
         report.poses = te.poses
         return report
     segments: dict[str, Report] = {}
-    for segment, seg in _segments(te):
+    for segment, seg in segment_errors(te):
         segments[segment] = table1([seg], name, warnings=seg.warnings or None)
         segments[segment].poses = seg.poses
     return _segments_report(name, te.frames, segments, warnings, te.joints)
 
 
-def _segments(te: TrialErrors) -> list[tuple[str, TrialErrors]]:
+def segment_errors(te: TrialErrors) -> list[tuple[str, TrialErrors]]:
     """Each segment's name and TrialErrors; a trial analysed without segments is one, 'cluster'
     (a batch's STA files give their own segments, its C3D files may have none)."""
     if te.segments is None:
@@ -532,7 +533,7 @@ def pooled_report(te: list[TrialErrors], failures: list[tuple[str, str]] | None 
     trials of several segments, such a report for each segment (its frames pooled over the
     trials) and each trial's own (:func:`trial_report`)."""
     if any(t.segments is not None for t in te):  # every segment of every trial, by name
-        parts = [_segments(t) for t in te]
+        parts = [segment_errors(t) for t in te]
         names = dict.fromkeys(name for part in parts for name, _ in part)
         segments = {
             name: pooled_report([s for part in parts for segment, s in part if segment == name])
