@@ -13,7 +13,14 @@ from .. import __version__
 from ..engine import ClusterResult, iter_chunks
 from ..engine.cluster import PER_TCPE_FIELDS
 from ..engine.lsq import HD_CONDITIONING_LIMIT
-from ..errors import Parameter, SelectionError, SettingsError, mention
+from ..errors import (
+    LabAxesWarning,
+    Parameter,
+    SelectionError,
+    SettingsError,
+    StaticMotionWarning,
+    mention,
+)
 from ..kinematics.joints import sequence_for_travel
 from ..kinematics.travel import travel
 from ..trial import Trial
@@ -344,7 +351,7 @@ def _stillness_note(trial: Trial, static: Trial, selection: Selection) -> Note |
         f"subject's static stays within {STATIC_STILL_DEG:g} deg and {STATIC_STILL_MM:g} mm: "
         "is it a motion trial (static and motion swapped)? The reference configuration is the "
         "mean of these postures; choose still frames with --static-frames",
-        "StaticMotionWarning",
+        StaticMotionWarning,
     )
 
 
@@ -413,7 +420,7 @@ def _joint_axes_notes(
                 f"{joint.sequence}'s first angle is about the forward axis and flexion lands in "
                 f"its second angle; in a lab where the subject walks along {first}, {fits} "
                 f"fits (--joint {joint.name}={joint.proximal}:{joint.distal}:{fits})",
-                "LabAxesWarning",
+                LabAxesWarning,
             )
         )
     return notes

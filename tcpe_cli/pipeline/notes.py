@@ -12,33 +12,33 @@ from __future__ import annotations
 
 from typing import Self
 
-from .. import errors
 from ..errors import TcpeWarning
 
 __all__ = ["Note", "warning_category"]
 
 
 class Note(str):
-    """A note's text and the name of the :class:`~tcpe_cli.errors.TcpeWarning` subclass Python
-    warns it as.
+    """A note's text and the :class:`~tcpe_cli.errors.TcpeWarning` subclass Python warns it as.
 
     Parameters
     ----------
     text : the note.
-    category : the class's name in :mod:`tcpe_cli.errors` ('StaticMotionWarning').
+    category : the class (:class:`~tcpe_cli.errors.StaticMotionWarning`...); a class pickles
+        by its name, so a note keeps it through a batch worker's pickle.
 
     Examples
     --------
     >>> import pickle
+    >>> from tcpe_cli.errors import StaticMotionWarning
     >>> from tcpe_cli.pipeline.notes import Note
-    >>> note = Note("the static trial is not still", "StaticMotionWarning")
+    >>> note = Note("the static trial is not still", StaticMotionWarning)
     >>> note == "the static trial is not still", pickle.loads(pickle.dumps(note)).category
-    (True, 'StaticMotionWarning')
+    (True, <class 'tcpe_cli.errors.StaticMotionWarning'>)
     """
 
-    category: str
+    category: type[TcpeWarning]
 
-    def __new__(cls, text: str, category: str = "TcpeWarning") -> Self:
+    def __new__(cls, text: str, category: type[TcpeWarning] = TcpeWarning) -> Self:
         note = super().__new__(cls, text)
         note.category = category
         return note
@@ -48,19 +48,16 @@ class Note(str):
 
 
 def warning_category(note: str) -> type[TcpeWarning]:
-    """The class to warn a note as: its :attr:`Note.category` in :mod:`tcpe_cli.errors`, or
-    :class:`~tcpe_cli.errors.TcpeWarning` for a plain text (or a category that module does not
-    define).
+    """The class to warn a note as: its :attr:`Note.category`, or
+    :class:`~tcpe_cli.errors.TcpeWarning` for a plain text.
 
     Examples
     --------
+    >>> from tcpe_cli.errors import StaticMotionWarning
     >>> from tcpe_cli.pipeline.notes import Note, warning_category
     >>> warning_category("12 of 100 frames had no rigid-body estimate").__name__
     'TcpeWarning'
-    >>> issubclass(warning_category(Note("not still", "StaticMotionWarning")), TcpeWarning)
-    True
+    >>> warning_category(Note("not still", StaticMotionWarning)).__name__
+    'StaticMotionWarning'
     """
-    found = getattr(errors, getattr(note, "category", "TcpeWarning"), None)
-    if isinstance(found, type) and issubclass(found, TcpeWarning):
-        return found
-    return TcpeWarning
+    return note.category if isinstance(note, Note) else TcpeWarning

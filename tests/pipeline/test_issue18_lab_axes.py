@@ -133,7 +133,7 @@ def test_a_walk_along_y_notes_the_default_sequence_and_names_xyz():
     )
     assert "flexion lands in its second angle" in note
     assert note.endswith("XYZ fits (--joint knee=thigh:shank:XYZ)")
-    assert isinstance(note, Note) and note.category == "LabAxesWarning"
+    assert isinstance(note, Note) and note.category is tcpe_cli.LabAxesWarning
     # the sequence that fits is not noted
     assert axes_notes(walk, WALK_SEGMENTS, "XYZ") == {"thigh": [], "shank": []}
 

@@ -129,9 +129,9 @@ def test_static_and_motion_swapped_are_noted_naming_the_static_and_the_motion(ga
         assert "over the 1577 frames averaged (frames 165-1741)" in note
         assert f"up to {turned} deg" in note and f"moves over {moved} mm" in note
         assert "--static-frames" in note
-        assert isinstance(note, Note) and note.category == "StaticMotionWarning"
+        assert isinstance(note, Note) and note.category is tcpe_cli.StaticMotionWarning
         assert issubclass(warning_category(note), TcpeWarning)
-        assert pickle.loads(pickle.dumps(note)).category == "StaticMotionWarning"
+        assert pickle.loads(pickle.dumps(note)).category is tcpe_cli.StaticMotionWarning
     # the right way round, nothing is said of the static
     for analysis in prepare_segments(motion, settings, static=static):
         assert not [n for n in analysis.notes if "not still" in n], analysis.notes
