@@ -52,6 +52,7 @@ import math
 import os
 import re
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import TypeAlias
 from xml.etree import ElementTree
@@ -455,7 +456,23 @@ class _File:
 
 
 def _read(path: str | os.PathLike[str]) -> _File:
+    """The file, parsed and checked; once for the trials of it a process reads one after the
+    other (a batch item a trial: :func:`read_sta_layout`, then each :func:`read_sta_trial`),
+    again where it changed."""
     path = check_input_file(path)
+    try:
+        stat = path.stat()
+    except OSError:  # the parse says what is wrong with it
+        return _parse(path)
+    return _parse_once(str(path), stat.st_mtime_ns, stat.st_size)
+
+
+@lru_cache(maxsize=2)
+def _parse_once(path: str, mtime_ns: int, size: int) -> _File:
+    return _parse(Path(path))
+
+
+def _parse(path: Path) -> _File:
     suffix = path.suffix.lower()
     if suffix == ".mat":
         struct, tree = _load_mat(path)

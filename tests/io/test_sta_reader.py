@@ -71,6 +71,25 @@ def test_mat_and_xml_give_equal_trials_bit_for_bit(tmp_path):
         assert a.trial.points.tobytes() == b.trial.points.tobytes()
 
 
+@pytest.mark.parametrize("form", ["mat", "xml"])
+def test_a_file_is_parsed_once_for_its_trials_and_again_when_it_changes(
+    form, tmp_path, monkeypatch
+):
+    """A batch lists a file's trials, then reads each: one parse, not one a trial."""
+    import tcpe_cli.io.sta as sta
+
+    loads = []
+    load = getattr(sta, f"_load_{form}")
+    monkeypatch.setattr(sta, f"_load_{form}", lambda path: loads.append(path) or load(path))
+    path = WRITERS[form](tmp_path / f"legs.{form}", two_subjects(), INFO)
+    keys = read_sta_layout(path).keys
+    trials = [quiet(read_sta_trial, path, key)[0] for key in keys]
+    assert len(loads) == 1 and [t.key for t in trials] == list(keys)
+    WRITERS[form](path, {"subj01": {"trial01": synthetic_leg(20, seed=4)}}, INFO)
+    assert read_sta_layout(path).keys == ("subj01.trial01",)  # the file changed: read again
+    assert len(loads) == 2
+
+
 def test_labels_are_markers_then_landmarks_then_bone_points_by_segment(tmp_path):
     path = write_sta_mat(tmp_path / "leg.mat", {"subj01": {"trial01": synthetic_leg(4)}}, INFO)
     (sta,), _ = quiet(read_sta, path)
