@@ -76,7 +76,7 @@ def test_a_file_is_parsed_once_for_its_trials_and_again_when_it_changes(
     form, tmp_path, monkeypatch
 ):
     """A batch lists a file's trials, then reads each: one parse, not one a trial."""
-    import tcpe_cli.io.sta as sta
+    from tcpe_cli.io import sta
 
     loads = []
     load = getattr(sta, f"_load_{form}")
