@@ -33,6 +33,7 @@ import numpy as np
 
 from .groups import normalise, pair_sums
 from .lsq import COLLINEAR_TOL
+from .poses import incidence, rotate
 from .rotations import (
     _mean_log_of_relative,
     gram_eigvals_cf,
@@ -63,24 +64,6 @@ __all__ = [
 
 #: The shapes of :func:`soft_weights`.
 SOFT_KINDS = ("gaussian", "tukey")
-
-
-def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """R(q) v of (..., 4) unit quaternions and (..., 3) vectors (broadcasting): (..., 3).
-
-    v + 2 w (u x v) + 2 u x (u x v) for q = (w, u), without forming the matrices.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from tcpe_cli.engine.extended import rotate
-    >>> quarter_z = np.array([np.sqrt(0.5), 0, 0, np.sqrt(0.5)])
-    >>> print(np.round(rotate(quarter_z, np.array([1.0, 0, 0])), 12) + 0.0)
-    [0. 1. 0.]
-    """
-    w, u = q[..., :1], q[..., 1:]
-    uv = np.cross(u, v)
-    return v + 2.0 * (w * uv + np.cross(u, uv))
 
 
 def tcpe_quaternions(
@@ -542,10 +525,8 @@ def marker_weights(tcpe_weights: np.ndarray, triangles: np.ndarray, n_markers: i
     >>> print(marker_weights(np.array([[True, True, False, False]]), triangle_indices(4), 4))
     [[2. 2. 1. 1.]]
     """
-    incidence = np.zeros((len(triangles), n_markers))
-    np.put_along_axis(incidence, np.asarray(triangles), 1.0, axis=1)  # TCPE -> its vertices
     w = np.asarray(tcpe_weights, dtype=np.float64)
-    return np.dot(np.where(np.isfinite(w), w, 0.0), incidence)
+    return np.dot(np.where(np.isfinite(w), w, 0.0), incidence(triangles, n_markers))
 
 
 def _weighted_centroids(points, reference, weights):

@@ -18,7 +18,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-__all__ = ["group_vertices", "translation", "translations"]
+__all__ = ["group_vertices", "incidence", "rotate", "translation", "translations"]
 
 
 def _visible(points: np.ndarray, reference: np.ndarray) -> np.ndarray:
@@ -140,24 +140,43 @@ def translations(
             # eq. 20; np.dot, not @: numpy's matmul of (n, 7) by (7, 3) is 20 times slower
             centroids[key] = (np.einsum("fm,fmi->fi", w, x0), np.dot(w, X0), n == 0)
         c_x, c_X, none = centroids[key]
-        t = c_x - _rotate(q, c_X)
+        t = c_x - rotate(q, c_X)
         t[none] = np.nan
         out[name] = t
     return out
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b of (n, 3) arrays (np.cross converts its inputs first, at twice the cost)."""
-    a1, a2, a3 = a[:, 0], a[:, 1], a[:, 2]
-    b1, b2, b3 = b[:, 0], b[:, 1], b[:, 2]
-    return np.stack([a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1], axis=1)
+    """a x b of (..., 3) arrays (np.cross converts its inputs first, at twice the cost)."""
+    a1, a2, a3 = a[..., 0], a[..., 1], a[..., 2]
+    b1, b2, b3 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1], axis=-1)
 
 
-def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """R(q) v for each frame, without the matrices: v + 2 w (u x v) + 2 u x (u x v)."""
-    w, u = q[:, :1], q[:, 1:]
+def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """R(q) v of (..., 4) unit quaternions and (..., 3) vectors (broadcasting): (..., 3).
+
+    v + 2 w (u x v) + 2 u x (u x v) for q = (w, u), without forming the matrices.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from tcpe_cli.engine.poses import rotate
+    >>> quarter_z = np.array([np.sqrt(0.5), 0, 0, np.sqrt(0.5)])
+    >>> print(np.round(rotate(quarter_z, np.array([1.0, 0, 0])), 12) + 0.0)
+    [0. 1. 0.]
+    """
+    w, u = q[..., :1], q[..., 1:]
+    u, v = np.broadcast_arrays(u, v)
     uv = _cross(u, v)
     return v + 2.0 * (w * uv + _cross(u, uv))
+
+
+def incidence(triangles: np.ndarray, n_markers: int) -> np.ndarray:
+    """(n_tcpes, n_markers) float: 1 where the marker is a vertex of the TCPE, else 0."""
+    out = np.zeros((len(triangles), n_markers))
+    np.put_along_axis(out, np.asarray(triangles), 1.0, axis=1)
+    return out
 
 
 def group_vertices(members: np.ndarray, triangles: np.ndarray, n_markers: int) -> np.ndarray:
@@ -186,7 +205,5 @@ def group_vertices(members: np.ndarray, triangles: np.ndarray, n_markers: int) -
     >>> group_vertices(members, triangle_indices(4), 4).astype(int).tolist()
     [[1, 1, 1, 0], [1, 1, 1, 1]]
     """
-    incidence = np.zeros((len(triangles), n_markers))
-    np.put_along_axis(incidence, np.asarray(triangles), 1.0, axis=1)  # TCPE -> its vertices
     # (markers, TCPEs) by (TCPEs, frames): both operands contiguous, one BLAS product
-    return (np.dot(incidence.T, members.astype(np.float64)) > 0).T
+    return (np.dot(incidence(triangles, n_markers).T, members.astype(np.float64)) > 0).T
