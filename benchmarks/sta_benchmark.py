@@ -126,25 +126,59 @@ def trial_report(
     return result.report.to_dict()
 
 
-def trial_errors(report: dict) -> dict[str, dict[str, dict[str, float]]]:
-    """segment -> method -> its 3-D errors against the bone (``frames``, ``angle_rms_deg``,
-    ``angle_max_deg``) from a trial's report JSON; a method without a number is left out."""
-    out: dict[str, dict[str, dict[str, float]]] = {}
-    for segment, seg in (report.get("segments") or {}).items():
-        errors = (seg.get("poses") or {}).get("errors_3d") or {}
-        methods = {}
-        for method in TABLE_METHODS:
-            row = errors.get(method) or {}
-            rms, frames = row.get("angle_rms_deg"), row.get("frames") or 0
-            if rms is not None and math.isfinite(rms) and frames > 0:
-                methods[method] = {
-                    "frames": int(frames),
-                    "angle_rms_deg": float(rms),
-                    "angle_max_deg": _or_nan(row.get("angle_max_deg")),
-                }
-        if methods:
-            out[segment] = methods
+def segment_errors(report: dict, segment: str) -> dict[str, dict[str, float]]:
+    """method -> {'frames', 'angle_rms_deg', 'angle_max_deg'} of a segment's 3-D errors against
+    the bone in a trial's report JSON, in the report's order of methods (whatever they are:
+    the paper's, those beyond it, ``joint``); a method without a number is left out.
+
+    Examples
+    --------
+    >>> report = {"segments": {"R_shank": {"poses": {"errors_3d": {
+    ...     "RB": {"frames": 3, "angle_rms_deg": 1.5, "angle_max_deg": 0.0},
+    ...     "new": {"frames": 0, "angle_rms_deg": float("nan"), "angle_max_deg": None}}}}}}
+    >>> segment_errors(report, "R_shank")
+    {'RB': {'frames': 3, 'angle_rms_deg': 1.5, 'angle_max_deg': 0.0}}
+    """
+    seg = (report.get("segments") or {}).get(segment) or {}
+    errors = (seg.get("poses") or {}).get("errors_3d") or {}
+    out = {}
+    for method, row in errors.items():
+        rms, frames = row.get("angle_rms_deg"), row.get("frames") or 0
+        if rms is not None and math.isfinite(rms) and frames > 0:
+            out[method] = {
+                "frames": int(frames),
+                "angle_rms_deg": float(rms),
+                "angle_max_deg": _or_nan(row.get("angle_max_deg")),
+            }
     return out
+
+
+def trial_errors(report: dict) -> dict[str, dict[str, dict[str, float]]]:
+    """segment -> :func:`segment_errors` of a trial's report JSON; segments without a number
+    are left out."""
+    out = {name: segment_errors(report, name) for name in report.get("segments") or {}}
+    return {name: methods for name, methods in out.items() if methods}
+
+
+def pooled_errors(rows: list[dict[str, float]]) -> dict[str, float]:
+    """Units' errors pooled: 'trials', 'frames', the frames-weighted RMS (the RMS of every
+    frame's error over the units) and the largest.
+
+    Examples
+    --------
+    >>> pooled_errors([{"frames": 30, "angle_rms_deg": 1.0, "angle_max_deg": 2.0},
+    ...                {"frames": 10, "angle_rms_deg": 3.0, "angle_max_deg": 4.0}])["angle_rms_deg"]
+    1.7320508075688772
+    """
+    frames = sum(r["frames"] for r in rows)
+    return {
+        "trials": len(rows),
+        "frames": frames,
+        "angle_rms_deg": math.sqrt(
+            sum(r["frames"] * r["angle_rms_deg"] ** 2 for r in rows) / frames
+        ),
+        "angle_max_deg": max(r["angle_max_deg"] for r in rows),
+    }
 
 
 def _or_nan(value: float | None) -> float:
@@ -232,18 +266,7 @@ def pool(trials: list[Trial]) -> tuple[list[dict], dict[str, dict[str, int]]]:
             have = [u[method] for u in units if method in u]
             if not have:
                 continue
-            frames = sum(h["frames"] for h in have)
-            row = {
-                "segment": segment,
-                "method": method,
-                "trials": len(have),
-                "frames": frames,
-                # frames-weighted: the RMS of every frame's error over the trials
-                "angle_rms_deg": math.sqrt(
-                    sum(h["frames"] * h["angle_rms_deg"] ** 2 for h in have) / frames
-                ),
-                "angle_max_deg": max(h["angle_max_deg"] for h in have),
-            }
+            row = {"segment": segment, "method": method, **pooled_errors(have)}
             if method != BASELINE:
                 paired = [u for u in units if method in u and BASELINE in u]
                 results = [

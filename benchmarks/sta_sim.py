@@ -80,7 +80,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 from bench_engine import machine
-from sta_benchmark import BASELINE, TIE_DEG, _number, compare
+from sta_benchmark import BASELINE, TIE_DEG, _number, compare, pooled_errors, segment_errors
 
 import tcpe_cli
 from tcpe_cli.engine.extended import tcpe_quaternions, tcpe_weighted_rigid_fit
@@ -175,31 +175,6 @@ def analyse_trial(trial: Path, static: Path, toml: Path) -> tcpe_cli.Result:
         warnings.simplefilter("ignore")
         pose = {"pose_method": "joint"} if settings["joints"] else {}
         return tcpe_cli.analyse(trial, static=static, **settings, **pose)
-
-
-def method_errors(report: dict, segment: str) -> dict[str, dict[str, float]]:
-    """method -> {'frames', 'angle_rms_deg', 'angle_max_deg'} of a segment in a report JSON, in
-    the report's order of methods (whatever they are); a method without a number is left out.
-
-    Examples
-    --------
-    >>> report = {"segments": {"R_shank": {"poses": {"errors_3d": {
-    ...     "RB": {"frames": 3, "angle_rms_deg": 1.5, "angle_max_deg": 2.0},
-    ...     "new": {"frames": 0, "angle_rms_deg": float("nan"), "angle_max_deg": float("nan")}}}}}}
-    >>> method_errors(report, "R_shank")
-    {'RB': {'frames': 3, 'angle_rms_deg': 1.5, 'angle_max_deg': 2.0}}
-    """
-    errors = ((report.get("segments") or {}).get(segment) or {}).get("poses", {}).get("errors_3d")
-    out = {}
-    for method, row in (errors or {}).items():
-        rms, frames = row.get("angle_rms_deg"), row.get("frames") or 0
-        if rms is not None and math.isfinite(rms) and frames > 0:
-            out[method] = {
-                "frames": int(frames),
-                "angle_rms_deg": float(rms),
-                "angle_max_deg": float(row["angle_max_deg"]),
-            }
-    return out
 
 
 def _row(angles: np.ndarray) -> dict[str, float]:
@@ -430,7 +405,7 @@ def run(
         report = result.report.to_dict()
         for segment, tr in result.segments.items():
             labels = [tr.trial.labels[k] for k in tr.selection.cluster]
-            errors = method_errors(report, segment)
+            errors = segment_errors(report, segment)
             oracles, chosen = unit_oracles(tr, labels)
             gap = truth_gap(tr, walk.poses[segment][0])
             if not gap <= TRUTH_TOLERANCE_DEG:
@@ -452,18 +427,6 @@ def run(
         if progress is not None:
             progress(i, len(walks), f"{subject.name}/{walk.name}", time.perf_counter() - t0)
     return gait, units
-
-
-def _pooled(rows: list[dict[str, float]]) -> dict[str, float]:
-    frames = sum(r["frames"] for r in rows)
-    return {
-        "trials": len(rows),
-        "frames": frames,
-        "angle_rms_deg": math.sqrt(
-            sum(r["frames"] * r["angle_rms_deg"] ** 2 for r in rows) / frames
-        ),
-        "angle_max_deg": max(r["angle_max_deg"] for r in rows),
-    }
 
 
 def pool(units: list[Unit], segment: str | None = None) -> list[dict]:
@@ -492,15 +455,15 @@ def pool(units: list[Unit], segment: str | None = None) -> list[dict]:
     rows = []
     for estimate in methods + [o for o in ORACLES if any(o in u.errors for u in units)]:
         have = [u for u in units if estimate in u.errors]
-        row = {"estimate": estimate, **_pooled([u.errors[estimate] for u in have])}
+        row = {"estimate": estimate, **pooled_errors([u.errors[estimate] for u in have])}
         paired = [u for u in have if BASELINE in u.errors]
         if estimate != BASELINE and paired:
             results = [
                 compare(u.errors[estimate]["angle_rms_deg"], u.errors[BASELINE]["angle_rms_deg"])
                 for u in paired
             ]
-            mine = _pooled([u.errors[estimate] for u in paired])["angle_rms_deg"]
-            rb = _pooled([u.errors[BASELINE] for u in paired])["angle_rms_deg"]
+            mine = pooled_errors([u.errors[estimate] for u in paired])["angle_rms_deg"]
+            rb = pooled_errors([u.errors[BASELINE] for u in paired])["angle_rms_deg"]
             row.update(
                 vs_rb_percent=100.0 * (mine / rb - 1.0) if rb > 0 else math.nan,
                 beats_rb=results.count(1),
