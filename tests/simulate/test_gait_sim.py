@@ -217,3 +217,15 @@ def test_the_gait_options_without_gait_are_refused_not_ignored(tmp_path):
     assert result.exit_code == 2
     assert "--rate, --seed are options of the gait test bed: add --gait" in result.output
     assert not any(tmp_path.iterdir())  # nothing written
+
+
+def test_the_static_holds_the_landmarks_the_test_bed_names(written):
+    """The issue's landmarks, HJC, LE, ME, KJC on the thigh and KJC, LM, MM, TT, HF on the
+    shank, are in every subject's static, and its TOML gives them to the segments."""
+    names = {"R_thigh": {"HJC", "LE", "ME", "KJC"}, "R_shank": {"KJC", "LM", "MM", "TT", "HF"}}
+    assert {s: set(LANDMARKS[s]) for s in SEGMENTS} == names
+    for subject in sorted(written.glob("subj*")):
+        static = tcpe_cli.read_trial(subject / "static.c3d")
+        assert set().union(*names.values()) <= set(static.labels), subject.name
+        toml = (subject / "segments.toml").read_text()
+        assert all(f'"{name}"' in toml for name in set().union(*names.values()))
