@@ -29,7 +29,7 @@ Simulated or tiled
 ------------------
 By default the whole 5 minutes are simulated (about 7 s a simulation, two for the 12-marker
 trial): every frame is new, as in a real recording. ``tile=True`` (``--tile``) instead repeats
-a 2-cycle trial of 583 frames, as tests/batching/test_one_hour_trial.py does, which is quicker to make but
+a 2-cycle trial of 583 frames, as benchmarks/bench_memory.py does, which is quicker to make but
 unlike a recording: the same 583 frames of values come back 62 times, so Parquet's dictionary
 encoding shrinks the outputs and sizes measured on it are too small (7 markers: the per-frame
 table 1.2 MB instead of 14.8, the per-TCPE table 54 MB instead of 74). The engine's time is
@@ -65,8 +65,8 @@ __all__ = [
 
 RATE = 120.0
 FRAMES = 36_000  # 5 minutes at 120 Hz
-SEED = 5  # the trial seed of tests/batching/test_one_hour_trial.py
-TILE_CYCLES = 2  # the tiled trial's cycles, as tests/batching/test_one_hour_trial.py
+SEED = 5  # the trial seed of benchmarks/bench_memory.py
+TILE_CYCLES = 2  # the tiled trial's cycles, as benchmarks/bench_memory.py
 NOISE_SEED = 20_140_085  # the extra markers' noise
 SOFT_COUNTS = (7, 12)
 

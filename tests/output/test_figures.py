@@ -609,43 +609,6 @@ def test_process_file_keeps_no_per_tcpe_array(tmp_path, trial_csv, monkeypatch):
         check_png(output_paths(tmp_path, "pendulum").figures[k], k)
 
 
-# a child's peak resident memory starts from its parent's size when it forks: both runs are
-# children of a small interpreter
-_MEMORY = """
-import resource, sys
-import numpy as np
-from tcpe_cli.io import write_vicon_csv
-from tcpe_cli.pipeline import Settings
-from tcpe_cli.batching.work import RunOptions, process_file
-from tcpe_cli.simulate import simulate_trial
-from tcpe_cli.trial import Trial
-path, out, plots = sys.argv[1], sys.argv[2], sys.argv[3] == "1"
-if not plots:  # the first child writes the trial, tiled as in test_long_trial.py
-    base = simulate_trial(5, n_cycles=2)
-    points = np.tile(base.points, (-(-20_000 // base.n_frames), 1, 1))[:20_000]
-    write_vicon_csv(Trial(base.labels, points, 120.0), path, subject="Pendulum")
-    del base, points
-process_file(path, out, Settings(), RunOptions(plots=plots, threads=1))
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
-"""
-
-
-@pytest.mark.slow
-@pytest.mark.skipif(sys.platform != "linux", reason="ru_maxrss is in kB on Linux")
-def test_plots_cost_little_memory_on_a_long_trial(tmp_path):
-    """20,000 frames of 7 markers (35 TCPEs): the figures add matplotlib and bounded drawing,
-    not the per-TCPE arrays of the trial (which took 350 MB more with plots than without on
-    30,000 frames, about 12 KB a frame: 230 MB here, against the 150 MB allowed)."""
-    peaks = {}
-    for plots in ("0", "1"):
-        proc = _python(_MEMORY, str(tmp_path / "long.csv"), str(tmp_path / plots), plots)
-        assert proc.returncode == 0, proc.stderr
-        peaks[plots] = int(proc.stdout.split()[-1]) / 1024
-    assert (tmp_path / "1" / "long.tcpe-fig-angles.png").is_file()
-    extra = peaks["1"] - peaks["0"]
-    assert extra < 150, f"{peaks['0']:.0f} MB without plots, {peaks['1']:.0f} MB with them"
-
-
 def test_a_one_tcpe_cluster_says_why_its_rotation_figure_is_empty():
     trial = small_trial()
     tr = analyse_trial(trial, Settings(cluster="SOFT1,SOFT2,SOFT3", min_group=1), keep_tcpes=True)
