@@ -356,6 +356,15 @@ class _TrajectoriesParser:
             j += 1
         if j == first:
             raise self.error("expected data rows after the header rows, found none", first)
+        # a section's name ends the data; data rows right after it mean it is a stray line
+        # among them (a section's name is followed by its rate), and they would be lost
+        stray = j + 1 < len(lines) and lines[j].strip(" ,\t")
+        if stray and _looks_like_data(lines[j + 1], n_cells):
+            raise self.error(
+                f"expected a data row or the end of the Trajectories data, found "
+                f"{lines[j].strip()[:40]!r} between data rows",
+                j,
+            )
         if j < len(lines) and not lines[j].strip(" ,\t"):
             # a blank line ends the section; data rows after it mean the blank line is a stray
             k = next((k for k in range(j + 1, len(lines)) if lines[k].strip(" ,\t")), None)

@@ -549,6 +549,27 @@ garbage = st.text(
 )
 
 
+@pytest.mark.parametrize("name", ["SEGMENTS", "Joints"])
+def test_a_section_name_between_data_rows_is_an_error_not_the_end(name, tmp_path):
+    """A section's name among the data rows (a stray line: a section's name is followed by its
+    rate) would end the data and lose the rows after it: refused, naming the line. Found by
+    the property below (hypothesis: 'SEGMENTS' after the first data row gave 1 frame of 2)."""
+    trial = Trial(("A",), np.zeros((2, 1, 3)), 1.0, first_frame=0)
+    path = tmp_path / "stray.csv"
+    write_vicon_csv(trial, path)
+    lines = path.read_text(encoding="utf-8").split("\n")
+    lines.insert(6, name)
+    path.write_text("\n".join(lines), encoding="utf-8")
+    with pytest.raises(InputFileError, match=f"line 7: .*found '{name}' between data rows"):
+        read_vicon_csv(path)
+    # a section that follows the data, with its rate, still ends them
+    lines[6:7] = [name, "100", "Frame,Sub Frame"]
+    path.write_text("\n".join(lines), encoding="utf-8")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", InputFileWarning)
+        assert read_vicon_csv(path).n_frames == 1
+
+
 @pytest.mark.slow
 @settings(
     max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
