@@ -10,6 +10,8 @@ The layout read; line numbers below are relative to the section's first line::
     ,,mm,mm,mm,mm,mm,mm,...          5  units (older exports have no units row: mm)
     1,0,12.5,-3.25,880.1,,,,...      6  data rows; empty cells (or NaN) are gaps
                                         ends at a blank line, another section or the end
+                                        (a section's name with data rows right after it
+                                        is a stray line among them: an error)
 
 After the blank line that ends the data only another section may follow (a known section name, or a
 name alone on its line above a rate) or the end of the file: anything else would be rows lost
